@@ -1,0 +1,2 @@
+//! The `Bus` trait and the hardware backends: the last stage of the data flow,
+//! turning channel targets into bytes on a port. Lands with issue 5.

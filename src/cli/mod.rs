@@ -1,0 +1,188 @@
+//! The commands: parse arguments, call the library, print. Nothing here is
+//! clever; every command lives in its own file so the real work stays in the
+//! library where tests can reach it.
+
+use std::fmt;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod inspect;
+mod pending;
+
+/// An error on its way to the user: already worded, printed once by `main`.
+pub struct Failure(pub String);
+
+impl<E: std::error::Error> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+impl fmt::Debug for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+pub type CliResult = Result<(), Failure>;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "animatron",
+    version,
+    about = "Drive animatronic faces from MPEG-4 FAP/BAP streams, emotion words or APML",
+    long_about = None,
+    propagate_version = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Synthesise a bundled script, play it on the reference rig over the simulated bus, write the results
+    Demo {
+        /// Folder for the results
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Write a .fap (and .bap) from an APML/FML file or from an emotion word
+    Synth {
+        /// APML or FML-APML file (omit when using --emotion)
+        input: Option<PathBuf>,
+        /// Output .fap file
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Also write the body animation to this .bap file
+        #[arg(long)]
+        bap: Option<PathBuf>,
+        /// Seed for the choices within profile ranges and blink timing
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Synthesise one emotion word instead of an APML file
+        #[arg(long)]
+        emotion: Option<String>,
+        /// Intensity of the emotion, 0 to 1
+        #[arg(long)]
+        intensity: Option<f64>,
+        /// Duration of the emotion in seconds
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// Play a .fap/.bap file on a rig in real time
+    Play {
+        /// .fap or .bap file
+        input: PathBuf,
+        /// The rig file
+        #[arg(long)]
+        rig: PathBuf,
+        /// Replace the hardware by animatron-sim's emulators
+        #[arg(long)]
+        bus: Option<String>,
+        /// Record every byte or frame on the wire to this capture file
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Write report.json and plots to this folder
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Stop after this many seconds
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Run on the simulated clock, as fast as the machine can
+        #[arg(long)]
+        sim_clock: bool,
+    },
+    /// Draw a .fap as a face: one frame to PNG/SVG, the whole file to GIF
+    Render {
+        /// .fap file (omit with --paper-figures)
+        input: Vec<PathBuf>,
+        /// Output .png, .svg or .gif
+        #[arg(short, long)]
+        output: PathBuf,
+        /// A labelled contact sheet of several expressions
+        #[arg(long)]
+        sheet: bool,
+        /// The paper's figures as one labelled sheet
+        #[arg(long)]
+        paper_figures: bool,
+        /// Frame to draw for PNG/SVG output
+        #[arg(long)]
+        frame: Option<usize>,
+    },
+    /// Validate a rig file and print its channel table
+    Check {
+        /// The rig file
+        rig: PathBuf,
+    },
+    /// Summarise a .fap, .bap or capture file
+    Inspect {
+        /// The file to summarise
+        file: PathBuf,
+    },
+    /// List serial ports
+    Ports,
+    /// Look for devices on a port
+    Scan {
+        /// Serial port or CAN interface
+        #[arg(long)]
+        port: String,
+        /// dynamixel, maestro or slcan
+        #[arg(long)]
+        protocol: String,
+        /// Baud rate, or `all`
+        #[arg(long)]
+        baud: Option<String>,
+        /// Rig whose RMD ids to query (slcan)
+        #[arg(long)]
+        rig: Option<PathBuf>,
+    },
+    /// Run a capture's input against a replay device and report the first divergence
+    Replay {
+        /// Capture file written by `play --record`
+        capture: PathBuf,
+        /// The rig file
+        #[arg(long)]
+        rig: PathBuf,
+    },
+    /// Fit ADSR phases to the measured curves of a .fap file
+    Fit {
+        /// .fap file
+        file: PathBuf,
+    },
+    /// Measure the loop, the bus or the synthesis
+    Bench {
+        /// loop, bus or synth
+        what: String,
+    },
+}
+
+/// Parse the command line, run the command, print any error, return the exit status.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(message)) => {
+            eprintln!("animatron: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+pub fn run(command: Command) -> CliResult {
+    match command {
+        Command::Inspect { file } => inspect::run(&file),
+        Command::Demo { .. } => pending::not_landed("demo", 7),
+        Command::Synth { .. } => pending::not_landed("synth", 6),
+        Command::Play { .. } => pending::not_landed("play", 4),
+        Command::Render { .. } => pending::not_landed("render", 7),
+        Command::Check { .. } => pending::not_landed("check", 4),
+        Command::Ports => pending::not_landed("ports", 5),
+        Command::Scan { .. } => pending::not_landed("scan", 5),
+        Command::Replay { .. } => pending::not_landed("replay", 5),
+        Command::Fit { .. } => pending::not_landed("fit", 6),
+        Command::Bench { .. } => pending::not_landed("bench", 4),
+    }
+}

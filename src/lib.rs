@@ -1,0 +1,25 @@
+//! animatron: make a physical animatronic face show emotion and the behaviour
+//! that goes with speech, following MPEG-4 Face and Body Animation and the
+//! GretaEngine expressivity model.
+//!
+//! Data flows one way (see `../shared/DESIGN.md`):
+//!
+//! ```text
+//! input ─► synth ─► Timeline ─► sample ─► rig map ─► safety ─► backend ─► port
+//! ```
+//!
+//! - [`mpeg4`]: the standard alone: FAP/BAP tables, FAPU, frames, .fap/.bap files.
+//! - [`synth`]: emotion words and APML to FAP/BAP frames (offline, deterministic).
+//! - [`rig`]: one physical face: channels, calibration maps, limits.
+//! - [`control`]: the real-time loop: clock, scheduler, sampler, safety, metrics.
+//! - [`bus`]: the `Bus` trait and the hardware backends.
+//! - [`render`]: pictures of the face and plots of a run.
+//! - [`cli`]: the commands, thin wrappers over the above.
+
+pub mod bus;
+pub mod cli;
+pub mod control;
+pub mod mpeg4;
+pub mod render;
+pub mod rig;
+pub mod synth;
