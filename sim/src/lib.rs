@@ -4,3 +4,23 @@
 //! (`backend ─► port ─► device`). It knows nothing of animatron: it only speaks
 //! the devices' wire protocols, so the controller's real backends cannot tell
 //! it from hardware.
+//!
+//! - [`clock`]: real or simulated time, shared by everything below.
+//! - [`wire`]: the [`Device`] trait and the wire-time model (10 bits per byte plus return delays).
+//! - [`dxl`]: Dynamixel Protocol 2.0 X-series servos on a bus ([`DxlBus`]).
+//! - [`physics`]: profile, lag, heat and overload.
+//! - [`link`]: an in-process `Read + Write` link to a device ([`ByteLink`]).
+//! - [`fault`]: scripted faults.
+
+pub mod clock;
+pub mod dxl;
+pub mod fault;
+pub mod link;
+pub mod physics;
+pub mod wire;
+
+pub use clock::{Clock, Nanos, RealClock, SimClock};
+pub use dxl::{DxlBus, Model, ServoState};
+pub use fault::{Fault, FaultKind, FaultPlan};
+pub use link::ByteLink;
+pub use wire::{Device, Reply};

@@ -1,0 +1,82 @@
+//! The wire model between a client and an emulated serial device.
+//!
+//! Every serial emulator (Dynamixel, Maestro, SLCAN) is a [`Device`]: it is handed the request bytes
+//! with the time their last bit arrived and answers with [`Reply`]s that say when each reply byte is
+//! due on the line. The transports ([`crate::link`] in process, [`crate::pty`] over a pseudo-terminal)
+//! deliver the bytes at those times, so a client sees the throughput real hardware at that baud allows.
+
+use crate::clock::{Nanos, SEC};
+
+/// Bits per byte on an 8N1 UART line: start bit, 8 data bits, stop bit.
+pub const BITS_PER_BYTE: u64 = 10;
+
+/// Time one byte takes on the wire at `baud`.
+pub fn byte_time(baud: u32) -> Nanos {
+    (BITS_PER_BYTE * SEC) / u64::from(baud.max(1))
+}
+
+/// Time `n` bytes take on the wire at `baud`.
+pub fn wire_time(n: usize, baud: u32) -> Nanos {
+    (n as u64 * BITS_PER_BYTE * SEC) / u64::from(baud.max(1))
+}
+
+/// Bytes a device puts on the line, starting at `start`, one every `byte_ns`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Reply {
+    /// When the start bit of the first byte goes on the line.
+    pub start: Nanos,
+    /// Time per byte at the device's baud.
+    pub byte_ns: Nanos,
+    /// The bytes, as sent (corrupted ones included, if a fault did so).
+    pub bytes: Vec<u8>,
+}
+
+impl Reply {
+    /// When byte `i` has fully arrived at the client.
+    pub fn due(&self, i: usize) -> Nanos {
+        self.start + (i as u64 + 1) * self.byte_ns
+    }
+
+    /// When the last byte has fully arrived (the start time for an empty reply).
+    pub fn end(&self) -> Nanos {
+        self.start + self.bytes.len() as u64 * self.byte_ns
+    }
+}
+
+/// An emulated device on a serial line.
+pub trait Device: Send {
+    /// Bytes from the client; `now` is when the last of them arrived. Replies are appended to `out`
+    /// in the order they go on the line, none starting before `now`.
+    fn receive(&mut self, now: Nanos, bytes: &[u8], out: &mut Vec<Reply>);
+
+    /// Bring internal state (physics, watchdogs) up to `now` without any traffic.
+    fn advance(&mut self, now: Nanos);
+
+    /// The line's baud rate as the device is configured now (it may change, as with a Dynamixel
+    /// Baud Rate write).
+    fn baud(&self) -> u32;
+
+    /// Whether the link is unplugged at `now` (a fault): transports then close the line.
+    fn unplugged(&self, _now: Nanos) -> bool {
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wire_time_at_common_bauds() {
+        assert_eq!(byte_time(1_000_000), 10_000);
+        assert_eq!(byte_time(4_000_000), 2_500);
+        assert_eq!(wire_time(100, 1_000_000), 1_000_000);
+        let r = Reply {
+            start: 100,
+            byte_ns: 10,
+            bytes: vec![1, 2, 3],
+        };
+        assert_eq!(r.due(0), 110);
+        assert_eq!(r.end(), 130);
+    }
+}

@@ -1,0 +1,40 @@
+//! Malformed input never panics: random bytes into every decoder and every device.
+
+use animatron_sim::dxl::packet;
+use animatron_sim::wire::Device;
+use animatron_sim::{DxlBus, Model};
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
+    #[test]
+    fn dxl_decode_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        let _ = packet::decode(&bytes);
+        let _ = packet::decode_status(&bytes);
+        let _ = packet::unstuff(&bytes);
+    }
+
+    #[test]
+    fn dxl_bus_survives_noise(chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..64), 0..20)) {
+        let mut b = DxlBus::new(1_000_000);
+        b.add(Model::Xl330M288, 1, 100);
+        b.add(Model::Xl430W250, 2, 100);
+        let mut out = Vec::new();
+        for (i, c) in chunks.iter().enumerate() {
+            b.receive(i as u64 * 1_000_000, c, &mut out);
+        }
+    }
+
+    #[test]
+    fn dxl_bus_survives_valid_frames_with_random_params(id in 0u8..=0xFE, ins in any::<u8>(),
+            params in proptest::collection::vec(any::<u8>(), 0..80)) {
+        let mut b = DxlBus::new(1_000_000);
+        b.add(Model::Xm430W350, 1, 100);
+        b.add(Model::Xl330M288, 2, 100);
+        let pkt = packet::encode_instruction(id, ins, &params);
+        let mut out = Vec::new();
+        b.receive(0, &pkt, &mut out);
+        b.receive(5_000_000, &pkt, &mut out);
+    }
+}
