@@ -11,16 +11,23 @@
 //! - [`physics`]: profile, lag, heat and overload.
 //! - [`link`]: an in-process `Read + Write` link to a device ([`ByteLink`]).
 //! - [`fault`]: scripted faults.
+//! - [`pty`]: a device served on a pseudo-terminal ([`pty::PtyServer`]).
+//! - [`rig`]: the device list file.
 
 pub mod clock;
 pub mod dxl;
 pub mod fault;
 pub mod link;
 pub mod physics;
+pub mod pty;
+pub mod rig;
+pub mod serve;
 pub mod wire;
 
 pub use clock::{Clock, Nanos, RealClock, SimClock};
 pub use dxl::{DxlBus, Model, ServoState};
 pub use fault::{Fault, FaultKind, FaultPlan};
 pub use link::ByteLink;
+pub use pty::PtyServer;
+pub use rig::DeviceList;
 pub use wire::{Device, Reply};

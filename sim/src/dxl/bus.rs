@@ -298,8 +298,8 @@ impl DxlBus {
                 Ok(())
             }
             inst::FACTORY_RESET => s.factory_reset(now, params.first().copied().unwrap_or(0xFF)),
-            // Clear takes P1 = 0x01 and the key "CLR" (0x44 0x58 0x4C).
-            _ if params == [0x01, 0x44, 0x58, 0x4C] => s.clear_multi_turn(now),
+            // Clear takes P1 = 0x01 and the fixed key 0x44 0x58 0x4C 0x22 ("DXL\"").
+            _ if params == [0x01, 0x44, 0x58, 0x4C, 0x22] => s.clear_multi_turn(now),
             _ => Err(err::DATA_RANGE),
         }
     }
