@@ -11,9 +11,11 @@
 //! - [`physics`]: profile, lag, heat and overload.
 //! - [`link`]: an in-process `Read + Write` link to a device ([`ByteLink`]).
 //! - [`fault`]: scripted faults.
+//! - [`capture`]: recording traffic, and replaying a recording to a client.
 //! - [`pty`]: a device served on a pseudo-terminal ([`pty::PtyServer`]).
 //! - [`rig`]: the device list file.
 
+pub mod capture;
 pub mod clock;
 pub mod dxl;
 pub mod fault;
@@ -24,6 +26,7 @@ pub mod rig;
 pub mod serve;
 pub mod wire;
 
+pub use capture::{Capture, Divergence, Recorder, Replayer};
 pub use clock::{Clock, Nanos, RealClock, SimClock};
 pub use dxl::{DxlBus, Model, ServoState};
 pub use fault::{Fault, FaultKind, FaultPlan};

@@ -16,11 +16,13 @@ extern "C" fn on_signal(_: libc::c_int) {
 }
 
 const USAGE: &str = "usage: animatron-sim dynamixel|maestro|rmd-slcan --rig FILE --link PATH [--baud B] [--capture FILE]
+       animatron-sim replay --capture FILE --link PATH [--baud B]
 
   --rig FILE      device list (TOML; see sim/README.md)
   --link PATH     symlink to create, pointing at the pty's device; removed on exit
   --baud B        line rate, overriding the device list
-  --capture FILE  record every byte with its direction and time (capture format, see sim/README.md)";
+  --capture FILE  record every byte with its direction and time (capture format, see sim/README.md);
+                  with `replay`, the capture to answer from (the first divergence is printed on exit)";
 
 struct Args {
     kind: String,
@@ -58,9 +60,13 @@ fn parse_args() -> Result<Args, String> {
         }
     }
     Ok(Args {
-        kind,
-        rig: rig.ok_or("missing --rig FILE")?,
+        rig: match rig {
+            Some(r) => r,
+            None if kind == "replay" => PathBuf::new(),
+            None => return Err("missing --rig FILE".into()),
+        },
         link: link.ok_or("missing --link PATH")?,
+        kind,
         baud,
         capture,
     })
@@ -87,7 +93,11 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
-    let list = DeviceList::load(&args.rig)?;
+    let list = if args.kind == "replay" {
+        DeviceList::default()
+    } else {
+        DeviceList::load(&args.rig)?
+    };
     // SAFETY: the handler only stores to an atomic.
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
@@ -108,6 +118,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     );
     while !STOP.load(Ordering::SeqCst) {
         std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    if let Some(r) = served.report() {
+        eprintln!("animatron-sim: {r}");
     }
     served.stop()?;
     Ok(())

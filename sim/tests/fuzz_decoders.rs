@@ -16,6 +16,17 @@ proptest! {
     }
 
     #[test]
+    fn capture_parser_and_replayer_never_panic(text in "\\PC{0,200}", bytes in proptest::collection::vec(any::<u8>(), 0..100)) {
+        let _ = animatron_sim::Capture::parse(&text);
+        let _ = animatron_sim::Capture::parse(&format!("baud 9600\n{text}"));
+        let c = animatron_sim::Capture::parse("baud 9600\n0.1 > 0102\n0.2 < 03\n").unwrap();
+        let mut r = animatron_sim::Replayer::new(&c);
+        let mut out = Vec::new();
+        r.receive(0, &bytes, &mut out);
+        r.receive(1, &bytes, &mut out);
+    }
+
+    #[test]
     fn dxl_bus_survives_noise(chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..64), 0..20)) {
         let mut b = DxlBus::new(1_000_000);
         b.add(Model::Xl330M288, 1, 100);
