@@ -74,9 +74,18 @@ impl<D: Device, C: Clock> ByteLink<D, C> {
     }
 }
 
+/// What a client of an unplugged USB adapter gets.
+fn unplugged() -> io::Error {
+    io::Error::new(io::ErrorKind::BrokenPipe, "the link is unplugged")
+}
+
 impl<D: Device, C: Clock> Write for ByteLink<D, C> {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         let now = self.clock.now();
+        if self.device.unplugged(now) {
+            self.pending.clear();
+            return Err(unplugged());
+        }
         let arrive = now.max(self.tx_free) + wire_time(buf.len(), self.device.baud());
         self.tx_free = arrive;
         self.replies.clear();
@@ -102,6 +111,10 @@ impl<D: Device, C: Clock> Read for ByteLink<D, C> {
             return Ok(0);
         }
         let start = self.clock.now();
+        if self.device.unplugged(start) {
+            self.pending.clear();
+            return Err(unplugged());
+        }
         let deadline = start + self.timeout.as_nanos() as Nanos;
         match self.pending.front() {
             Some(&(due, _)) if due <= deadline => self.clock.sleep_until(due),
