@@ -8,6 +8,7 @@
 //! - [`clock`]: real or simulated time, shared by everything below.
 //! - [`wire`]: the [`Device`] trait and the wire-time model (10 bits per byte plus return delays).
 //! - [`dxl`]: Dynamixel Protocol 2.0 X-series servos on a bus ([`DxlBus`]).
+//! - [`maestro`]: the Pololu Maestro ([`maestro::Maestro`]).
 //! - [`physics`]: profile, lag, heat and overload.
 //! - [`link`]: an in-process `Read + Write` link to a device ([`ByteLink`]).
 //! - [`fault`]: scripted faults.
@@ -20,6 +21,7 @@ pub mod clock;
 pub mod dxl;
 pub mod fault;
 pub mod link;
+pub mod maestro;
 pub mod physics;
 pub mod pty;
 pub mod rig;

@@ -17,7 +17,7 @@
 //! model = "mini12"          # "micro6", "mini12", "mini18", "mini24"
 //! baud = 115200
 //! device_number = 12        # for the Pololu protocol; default 12
-//! home = [6000, 6000]       # per-channel home/initial pulse in quarter-µs; default 6000 for all
+//! home = [6000, 0]          # per-channel power-up/home target in quarter-µs; 0 or missing = off
 //!
 //! [rmd]
 //! bitrate = 1000000         # CAN bit rate (the SLCAN adapter's S setting may change it)
@@ -178,6 +178,9 @@ impl DeviceList {
                 }
             }
         }
+        if let Some(Err(msg)) = self.maestro() {
+            return bad(msg);
+        }
         if let Some(r) = &self.rmd {
             for m in &r.motor {
                 if !(1..=32).contains(&m.id) {
@@ -186,6 +189,23 @@ impl DeviceList {
             }
         }
         Ok(())
+    }
+
+    /// The Maestro this list describes, if any.
+    pub fn maestro(&self) -> Option<Result<crate::maestro::Maestro, String>> {
+        let m = self.maestro.as_ref()?;
+        Some(match crate::maestro::MaestroModel::from_name(&m.model) {
+            Some(model) => Ok(crate::maestro::Maestro::new(
+                model,
+                m.baud,
+                m.device_number,
+                &m.home,
+            )),
+            None => Err(format!(
+                "unknown maestro model {:?}; expected micro6, mini12, mini18 or mini24",
+                m.model
+            )),
+        })
     }
 
     /// The Dynamixel bus this list describes (empty at 1 Mbaud if there is no section).

@@ -28,6 +28,7 @@ pub trait Report {
 
 impl<D: Device> Report for Recorder<D> {}
 impl Report for crate::dxl::DxlBus {}
+impl Report for crate::maestro::Maestro {}
 impl Report for Replayer {
     fn report(&self) -> Option<String> {
         Some(match self.divergence() {
@@ -125,6 +126,16 @@ pub fn serve(
                 bus.set_baud_rate(b);
             }
             start(bus, link, capture)
+        }
+        "maestro" => {
+            let mut m = list
+                .maestro()
+                .ok_or_else(|| missing("maestro"))?
+                .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+            if let Some(b) = baud {
+                m.set_baud(b);
+            }
+            start(m, link, capture)
         }
         other => Err(io::Error::new(
             io::ErrorKind::Unsupported,

@@ -27,6 +27,18 @@ proptest! {
     }
 
     #[test]
+    fn maestro_survives_noise(chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..64), 0..20)) {
+        use animatron_sim::maestro::{Maestro, MaestroModel};
+        for model in [MaestroModel::Micro6, MaestroModel::Mini24] {
+            let mut m = Maestro::new(model, 115_200, 12, &[6000]);
+            let mut out = Vec::new();
+            for (i, c) in chunks.iter().enumerate() {
+                m.receive(i as u64 * 1_000_000, c, &mut out);
+            }
+        }
+    }
+
+    #[test]
     fn dxl_bus_survives_noise(chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..64), 0..20)) {
         let mut b = DxlBus::new(1_000_000);
         b.add(Model::Xl330M288, 1, 100);
