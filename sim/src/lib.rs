@@ -8,6 +8,7 @@
 //! - [`clock`]: real or simulated time, shared by everything below.
 //! - [`wire`]: the [`Device`] trait and the wire-time model (10 bits per byte plus return delays).
 //! - [`dxl`]: Dynamixel Protocol 2.0 X-series servos on a bus ([`DxlBus`]).
+//! - [`can`]: CAN frames and bus, RMD-X motors, the SLCAN adapter, the socket-pair CAN socket.
 //! - [`maestro`]: the Pololu Maestro ([`maestro::Maestro`]).
 //! - [`physics`]: profile, lag, heat and overload.
 //! - [`link`]: an in-process `Read + Write` link to a device ([`ByteLink`]).
@@ -16,6 +17,7 @@
 //! - [`pty`]: a device served on a pseudo-terminal ([`pty::PtyServer`]).
 //! - [`rig`]: the device list file.
 
+pub mod can;
 pub mod capture;
 pub mod clock;
 pub mod dxl;

@@ -22,7 +22,8 @@ const USAGE: &str = "usage: animatron-sim dynamixel|maestro|rmd-slcan --rig FILE
   --link PATH     symlink to create, pointing at the pty's device; removed on exit
   --baud B        line rate, overriding the device list
   --capture FILE  record every byte with its direction and time (capture format, see sim/README.md);
-                  with `replay`, the capture to answer from (the first divergence is printed on exit)";
+                  (rmd-slcan: a candump log of the CAN bus); with `replay`, the capture to
+                  answer from (the first divergence is printed on exit)";
 
 struct Args {
     kind: String,

@@ -208,6 +208,16 @@ impl DeviceList {
         })
     }
 
+    /// The CAN bus of RMD motors this list describes, and the SLCAN adapter's serial baud.
+    pub fn rmd_bus(&self) -> Option<(crate::can::CanBus, u32)> {
+        let r = self.rmd.as_ref()?;
+        let mut bus = crate::can::CanBus::new(r.bitrate);
+        for m in &r.motor {
+            bus.add(Box::new(crate::can::RmdMotor::new(m.id, m.angle)));
+        }
+        Some((bus, r.serial_baud))
+    }
+
     /// The Dynamixel bus this list describes (empty at 1 Mbaud if there is no section).
     pub fn dynamixel_bus(&self) -> DxlBus {
         let Some(d) = &self.dynamixel else {

@@ -29,6 +29,7 @@ pub trait Report {
 impl<D: Device> Report for Recorder<D> {}
 impl Report for crate::dxl::DxlBus {}
 impl Report for crate::maestro::Maestro {}
+impl Report for crate::can::Slcan {}
 impl Report for Replayer {
     fn report(&self) -> Option<String> {
         Some(match self.divergence() {
@@ -136,6 +137,18 @@ pub fn serve(
                 m.set_baud(b);
             }
             start(m, link, capture)
+        }
+        "rmd-slcan" => {
+            let (mut bus, serial_baud) = list.rmd_bus().ok_or_else(|| missing("rmd"))?;
+            // A CAN capture is a candump log of the bus, which can-utils and python-can read.
+            if let Some(path) = capture {
+                let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+                bus.set_candump_sink("can0", Box::new(file));
+            }
+            let s = crate::can::Slcan::new(bus, baud.unwrap_or(serial_baud));
+            Ok(Served {
+                inner: Box::new(PtyServer::start(s, Some(link))?),
+            })
         }
         other => Err(io::Error::new(
             io::ErrorKind::Unsupported,

@@ -12,12 +12,14 @@ fn link_path(name: &str) -> PathBuf {
 fn dynamixel_binary_serves_and_cleans_up() {
     let link = link_path("dxl");
     let rig = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/head.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_animatron-sim"))
+    let child = Command::new(env!("CARGO_BIN_EXE_animatron-sim"))
         .args(["dynamixel", "--rig", rig, "--link"])
         .arg(&link)
+        .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    let mut child = KillOnDrop(Some(child));
     let t0 = Instant::now();
     while std::fs::symlink_metadata(&link).is_err() {
         assert!(
@@ -32,8 +34,8 @@ fn dynamixel_binary_serves_and_cleans_up() {
     assert_eq!(c.ping(1).unwrap().data.model, 1200);
     drop(c);
     // SAFETY: signalling our own child by its pid.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-    let status = child.wait().unwrap();
+    unsafe { libc::kill(child.0.as_ref().unwrap().id() as i32, libc::SIGTERM) };
+    let status = child.0.take().unwrap().wait().unwrap();
     assert!(status.success(), "{status:?}");
     assert!(
         std::fs::symlink_metadata(&link).is_err(),
@@ -61,4 +63,16 @@ fn bad_arguments_explain_themselves() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.toml"));
+}
+
+/// Kills the server if the test fails before stopping it (else it would hold the harness's pipes).
+struct KillOnDrop(Option<std::process::Child>);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
 }

@@ -39,6 +39,29 @@ proptest! {
     }
 
     #[test]
+    fn can_decoders_and_slcan_survive_noise(bytes in proptest::collection::vec(any::<u8>(), 0..200), text in "\\PC{0,60}") {
+        use animatron_sim::can::{CanBus, CanFrame, RmdMotor, Slcan};
+        let _ = CanFrame::from_bytes(&bytes);
+        let _ = CanFrame::parse_candump(&text);
+        let _ = animatron_sim::can::bus::parse_candump_line(&text);
+        let _ = Slcan::parse_frame(text.as_bytes());
+        let mut bus = CanBus::new(1_000_000);
+        bus.add(Box::new(RmdMotor::new(1, 0)));
+        if let Some(f) = CanFrame::from_bytes(&bytes) {
+            bus.send(0, &f);
+        }
+        if bytes.len() >= 8 {
+            let f = CanFrame::new(0x141, &bytes[..8]).unwrap();
+            bus.send(1, &f);
+        }
+        let mut s = Slcan::new(bus, 115_200);
+        let mut out = Vec::new();
+        s.receive(0, b"O\r", &mut out);
+        s.receive(1, &bytes, &mut out);
+        s.receive(2, text.as_bytes(), &mut out);
+    }
+
+    #[test]
     fn dxl_bus_survives_noise(chunks in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..64), 0..20)) {
         let mut b = DxlBus::new(1_000_000);
         b.add(Model::Xl330M288, 1, 100);

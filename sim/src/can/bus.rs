@@ -1,0 +1,230 @@
+//! An in-process CAN bus: nodes that answer frames, frame times at the bit rate, a candump log.
+//!
+//! The SLCAN adapter and the socket stand-in put host frames on this bus; the RMD motors
+//! ([`super::rmd`]) are its nodes. Every frame on the bus, both directions, can be logged in candump
+//! format, which can-utils' canplayer and python-can read.
+
+use super::frame::CanFrame;
+use crate::clock::{Nanos, SEC};
+use crate::fault::FaultPlan;
+use std::io::{self, Write};
+
+/// Something on the bus.
+pub trait CanNode: Send {
+    /// A frame seen on the bus at `now` (when its last bit passed). Replies go to `out` with the
+    /// time they are ready to be sent.
+    fn on_frame(&mut self, now: Nanos, f: &CanFrame, out: &mut Vec<(Nanos, CanFrame)>);
+    /// Bring state (physics, watchdogs) to `now`.
+    fn advance(&mut self, now: Nanos);
+    /// The node's device id, for faults.
+    fn node_id(&self) -> u8;
+    /// For tests to look at a node's own state.
+    fn as_any(&self) -> &dyn std::any::Any;
+    /// For tests to change a node's own state.
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any;
+}
+
+/// A logged frame.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LoggedFrame {
+    pub t: Nanos,
+    pub frame: CanFrame,
+}
+
+/// The bus.
+pub struct CanBus {
+    nodes: Vec<Box<dyn CanNode>>,
+    bitrate: u32,
+    busy_until: Nanos,
+    /// Every frame on the bus, in order, if logging is on.
+    pub log: Option<Vec<LoggedFrame>>,
+    /// Faults on the replies of the nodes (Drop, Corrupt flips a data bit, Delay, Mute).
+    pub faults: FaultPlan,
+    sink: Option<(String, Box<dyn Write + Send>)>,
+}
+
+impl std::fmt::Debug for CanBus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CanBus")
+            .field("nodes", &self.nodes.len())
+            .field("bitrate", &self.bitrate)
+            .finish()
+    }
+}
+
+impl CanBus {
+    /// An empty bus at `bitrate` bit/s.
+    pub fn new(bitrate: u32) -> Self {
+        Self {
+            nodes: Vec::new(),
+            bitrate,
+            busy_until: 0,
+            log: None,
+            faults: FaultPlan::default(),
+            sink: None,
+        }
+    }
+
+    /// Add a node.
+    pub fn add(&mut self, node: Box<dyn CanNode>) {
+        self.nodes.push(node);
+    }
+
+    /// The nodes, to observe them (downcast is left to the caller's own bookkeeping).
+    pub fn nodes(&self) -> &[Box<dyn CanNode>] {
+        &self.nodes
+    }
+
+    /// The first node of type `T` with device id `id`.
+    pub fn node<T: 'static>(&self, id: u8) -> Option<&T> {
+        self.nodes
+            .iter()
+            .filter(|n| n.node_id() == id)
+            .find_map(|n| n.as_any().downcast_ref::<T>())
+    }
+
+    /// The first node of type `T` with device id `id`, mutably.
+    pub fn node_mut<T: 'static>(&mut self, id: u8) -> Option<&mut T> {
+        self.nodes
+            .iter_mut()
+            .filter(|n| n.node_id() == id)
+            .find_map(|n| n.as_any_mut().downcast_mut::<T>())
+    }
+
+    /// The bit rate.
+    pub fn bitrate(&self) -> u32 {
+        self.bitrate
+    }
+
+    /// Change the bit rate (an SLCAN `Sn`).
+    pub fn set_bitrate(&mut self, b: u32) {
+        self.bitrate = b;
+    }
+
+    /// Turn on the frame log.
+    pub fn enable_log(&mut self) {
+        self.log.get_or_insert_with(Vec::new);
+    }
+
+    /// Time a frame occupies the bus.
+    pub fn frame_time(&self, f: &CanFrame) -> Nanos {
+        f.bits() * SEC / u64::from(self.bitrate.max(1))
+    }
+
+    /// Stream every frame to `sink` as a candump log line on interface `iface` (the binary's
+    /// `--capture FILE`).
+    pub fn set_candump_sink(&mut self, iface: &str, sink: Box<dyn Write + Send>) {
+        self.sink = Some((iface.to_string(), sink));
+    }
+
+    fn log(&mut self, t: Nanos, frame: CanFrame) {
+        if let Some(l) = &mut self.log {
+            l.push(LoggedFrame { t, frame });
+        }
+        if let Some((iface, w)) = &mut self.sink {
+            let _ = writeln!(w, "{}", candump_line(t, iface, &frame));
+            let _ = w.flush();
+        }
+    }
+
+    /// The host sends `f`, ready at `now`. Returns the frames the nodes send back, each with the time
+    /// its last bit has passed, in bus order.
+    pub fn send(&mut self, now: Nanos, f: &CanFrame) -> Vec<(Nanos, CanFrame)> {
+        let start = now.max(self.busy_until);
+        let done = start + self.frame_time(f);
+        self.busy_until = done;
+        self.log(done, *f);
+        let mut ready = Vec::new();
+        for n in &mut self.nodes {
+            n.advance(done);
+            let mut out = Vec::new();
+            n.on_frame(done, f, &mut out);
+            let id = n.node_id();
+            for (t, fr) in out {
+                ready.push((t, id, fr));
+            }
+        }
+        // Lower id wins arbitration among frames ready together.
+        ready.sort_by_key(|(t, _, fr)| (*t, fr.id));
+        let mut replies = Vec::new();
+        for (t, node, mut fr) in ready {
+            let mut t = t;
+            match self.faults.active(Some(node), t) {
+                Some(
+                    crate::fault::FaultKind::Drop
+                    | crate::fault::FaultKind::Mute
+                    | crate::fault::FaultKind::Unplug,
+                ) => {
+                    continue;
+                }
+                Some(crate::fault::FaultKind::Corrupt { offset, xor }) => {
+                    // A real CAN controller drops a frame with a bad CRC and it is resent; what can
+                    // get through is wrong data from the device, so the payload is altered.
+                    let i = offset.min(7);
+                    fr.data[i] ^= xor.max(1);
+                }
+                Some(crate::fault::FaultKind::Delay(d)) => t += d,
+                _ => {}
+            }
+            let s = t.max(self.busy_until);
+            let e = s + self.frame_time(&fr);
+            self.busy_until = e;
+            self.log(e, fr);
+            replies.push((e, fr));
+        }
+        replies
+    }
+
+    /// Bring every node to `now`.
+    pub fn advance(&mut self, now: Nanos) {
+        for n in &mut self.nodes {
+            n.advance(now);
+        }
+    }
+
+    /// Write the log in candump log format: `(seconds.micros) iface id#data`.
+    pub fn write_candump(&self, iface: &str, mut w: impl Write) -> io::Result<()> {
+        for l in self.log.iter().flatten() {
+            writeln!(w, "{}", candump_line(l.t, iface, &l.frame))?;
+        }
+        Ok(())
+    }
+}
+
+/// One candump log line. The time is printed in seconds with microseconds, as candump -l does.
+pub fn candump_line(t: Nanos, iface: &str, f: &CanFrame) -> String {
+    format!(
+        "({}.{:06}) {iface} {}",
+        t / SEC,
+        (t % SEC) / 1000,
+        f.candump()
+    )
+}
+
+/// Parse a candump log line into (time, interface, frame).
+pub fn parse_candump_line(line: &str) -> Option<(Nanos, String, CanFrame)> {
+    let line = line.trim();
+    let rest = line.strip_prefix('(')?;
+    let (ts, rest) = rest.split_once(')')?;
+    let t = crate::capture::parse_secs(ts)?;
+    let mut parts = rest.split_whitespace();
+    let iface = parts.next()?.to_string();
+    let frame = CanFrame::parse_candump(parts.next()?)?;
+    Some((t, iface, frame))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candump_lines_round_trip() {
+        let f = CanFrame::new(0x141, &[0x9A, 0, 0, 0, 0, 0, 0, 0]).unwrap();
+        let l = candump_line(1_436_509_052_249_713_000, "can0", &f);
+        assert_eq!(l, "(1436509052.249713) can0 141#9A00000000000000");
+        assert_eq!(
+            parse_candump_line(&l),
+            Some((1_436_509_052_249_713_000, "can0".into(), f))
+        );
+    }
+}
