@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// An open pseudo-terminal pair.
 #[derive(Debug)]
@@ -127,6 +128,38 @@ pub struct PtyStats {
     pub reads: u64,
     /// Reply packets written.
     pub writes: u64,
+    /// CPU time the server thread has used, ns.
+    pub cpu_ns: u64,
+}
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into a live timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// How the server paces the line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PtyOptions {
+    /// Busy-spin for the last part of every wait (precision against CPU).
+    pub spin: Duration,
+    /// Replies due within this time of each other go out in one write, at the due time of the last
+    /// one: no byte is ever early, a packet may be held up to this long, and the server wakes up
+    /// far less often when many short replies follow each other (a sync read at 4 Mbaud).
+    pub coalesce: Duration,
+}
+
+impl Default for PtyOptions {
+    fn default() -> Self {
+        Self {
+            spin: Duration::from_micros(40),
+            coalesce: Duration::ZERO,
+        }
+    }
 }
 
 /// A device served on a pty by a background thread.
@@ -145,7 +178,12 @@ impl<D: Device + 'static> PtyServer<D> {
     /// Serve `device` on a new pty. With `link`, a symlink at that path points to the slave side
     /// (replacing an existing symlink; refusing to replace anything else).
     pub fn start(device: D, link: Option<&Path>) -> io::Result<Self> {
-        let clock = RealClock::new();
+        Self::start_with(device, link, PtyOptions::default())
+    }
+
+    /// [`PtyServer::start`] with explicit pacing options.
+    pub fn start_with(device: D, link: Option<&Path>, opts: PtyOptions) -> io::Result<Self> {
+        let clock = RealClock::with_spin(opts.spin);
         let device = Arc::new(Mutex::new(device));
         let pty = Pty::open()?;
         if let Some(l) = link {
@@ -161,6 +199,7 @@ impl<D: Device + 'static> PtyServer<D> {
             stop: stop.clone(),
             stats: stats.clone(),
             clock: clock.clone(),
+            coalesce: opts.coalesce.as_nanos() as Nanos,
         };
         let thread = std::thread::Builder::new()
             .name("animatron-sim-pty".into())
@@ -234,6 +273,7 @@ struct Ctx<D: Device> {
     stop: Arc<AtomicBool>,
     stats: Arc<Mutex<PtyStats>>,
     clock: RealClock,
+    coalesce: Nanos,
 }
 
 impl<D: Device> Ctx<D> {
@@ -243,6 +283,7 @@ impl<D: Device> Ctx<D> {
         let mut buf = vec![0u8; 4096];
         let mut replies: Vec<Reply> = Vec::new();
         let mut rx_free: Nanos = 0;
+        let mut chunk: Vec<u8> = Vec::new();
         while !self.stop.load(Ordering::Relaxed) {
             let now = self.clock.now();
             let (unplugged, baud) = {
@@ -256,7 +297,7 @@ impl<D: Device> Ctx<D> {
                 if let (Some(_), Some(l)) = (pty.take(), &self.link) {
                     let _ = remove_link(l);
                 }
-                std::thread::sleep(std::time::Duration::from_millis(1));
+                std::thread::sleep(Duration::from_millis(1));
                 continue;
             }
             let p = match &mut pty {
@@ -296,17 +337,30 @@ impl<D: Device> Ctx<D> {
                 d.receive(arrive, &buf[..n], &mut replies);
             }
             let mut errs = Vec::with_capacity(replies.len());
-            for r in &replies {
-                let due = r.end();
+            let mut k = 0;
+            while k < replies.len() {
+                // Group the replies due within `coalesce` of the first one.
+                let first = replies[k].end();
+                let mut j = k + 1;
+                while j < replies.len() && replies[j].end() <= first + self.coalesce {
+                    j += 1;
+                }
+                let due = replies[j - 1].end();
+                chunk.clear();
+                for r in &replies[k..j] {
+                    chunk.extend_from_slice(&r.bytes);
+                }
                 self.clock.sleep_until(due);
-                p.master.write_all(&r.bytes)?;
+                p.master.write_all(&chunk)?;
                 errs.push(self.clock.now().saturating_sub(due));
+                k = j;
             }
             if replies.is_empty() {
                 // Even with no reply, the request occupies the line until it has arrived.
                 self.clock.sleep_until(arrive);
             }
             if let Ok(mut s) = self.stats.lock() {
+                s.cpu_ns = thread_cpu_ns();
                 s.reads += 1;
                 s.writes += errs.len() as u64;
                 let room = 1_000_000usize.saturating_sub(s.pacing_error.len());
