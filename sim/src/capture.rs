@@ -12,7 +12,7 @@
 //! # animatron-sim serial capture v1
 //! baud 1000000
 //! 0.000100000 > FFFFFD0001030001194E
-//! 0.000740000 < FFFFFD00010700550006042665 5D
+//! 0.000740000 < FFFFFD000107005500060426655D
 //! ```
 //!
 //! One record per line: the time in seconds (9 decimals) at which the last byte of the record had
