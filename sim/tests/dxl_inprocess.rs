@@ -340,3 +340,45 @@ fn overload_shuts_down_with_alert() {
         0
     );
 }
+
+/// The same session on the simulated clock twice gives the same capture, byte for byte and to the
+/// nanosecond (DESIGN: a simulated-clock run is bit-for-bit repeatable, capture included).
+#[test]
+fn simulated_sessions_are_bit_for_bit_repeatable() {
+    use animatron_sim::Recorder;
+    let run = || {
+        let clock = SimClock::new();
+        let mut b = bus(8);
+        b.servo_mut(3).unwrap().external_load = 0.5;
+        let mut link = ByteLink::new(Recorder::new(b), clock.clone());
+        let mut buf = [0u8; 512];
+        for k in 0..200u32 {
+            let mut p = vec![116, 0, 4, 0];
+            for id in 1..=8u8 {
+                p.push(id);
+                p.extend_from_slice(&(2048 + (k * 7 + u32::from(id)) % 500).to_le_bytes());
+            }
+            if k == 0 {
+                link.write_all(&encode_instruction(
+                    0xFE,
+                    inst::WRITE,
+                    &write_params(addr::TORQUE_ENABLE, &[1]),
+                ))
+                .unwrap();
+            }
+            link.write_all(&encode_instruction(0xFE, inst::SYNC_WRITE, &p))
+                .unwrap();
+            link.write_all(&encode_instruction(
+                0xFE,
+                inst::SYNC_READ,
+                &[132, 0, 4, 0, 1, 2, 3, 4, 5, 6, 7, 8],
+            ))
+            .unwrap();
+            while link.read(&mut buf).is_ok() {}
+        }
+        link.device().capture().to_text()
+    };
+    let a = run();
+    assert_eq!(a, run());
+    assert!(a.lines().count() > 1000);
+}

@@ -45,6 +45,7 @@ proptest! {
         let _ = CanFrame::parse_candump(&text);
         let _ = animatron_sim::can::bus::parse_candump_line(&text);
         let _ = Slcan::parse_frame(text.as_bytes());
+        let _ = animatron_sim::can::CanReplay::parse(&text, animatron_sim::can::replay::is_rmd_request);
         let mut bus = CanBus::new(1_000_000);
         bus.add(Box::new(RmdMotor::new(1, 0)));
         if let Some(f) = CanFrame::from_bytes(&bytes) {
