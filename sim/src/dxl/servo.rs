@@ -295,10 +295,14 @@ impl Servo {
                 // After a shutdown only a reboot brings torque back.
                 self.set(addr::TORQUE_ENABLE, 0);
             } else if on && !old_torque {
-                // Torque on: hold where the shaft is, and Goal Position follows (no snap).
+                // Torque on: the profile starts from the shaft toward the stored Goal Position. The
+                // e-Manual does not say whether the firmware first copies Present Position into Goal
+                // Position; keeping the old goal is the conservative choice, since a controller that
+                // does not pin its targets before torque-on then sees the snap here and not first on
+                // the robot. After power-up and reboot the goal is the present position.
                 self.axis.hold();
-                self.set(addr::GOAL_POSITION, self.present_ticks());
                 self.last_packet = now;
+                self.new_goal();
             } else if !on && old_torque {
                 self.axis.free();
             }
