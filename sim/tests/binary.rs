@@ -44,6 +44,47 @@ fn dynamixel_binary_serves_and_cleans_up() {
 }
 
 #[test]
+fn maestro_binary_answers_get_errors() {
+    use std::io::Write;
+    let link = link_path("maestro");
+    let rig = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/head.toml");
+    let child = Command::new(env!("CARGO_BIN_EXE_animatron-sim"))
+        .args(["maestro", "--rig", rig, "--link"])
+        .arg(&link)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut child = KillOnDrop(Some(child));
+    let t0 = Instant::now();
+    while std::fs::symlink_metadata(&link).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "no symlink appeared"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut f = {
+        use std::os::unix::fs::OpenOptionsExt;
+        std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .custom_flags(libc::O_NONBLOCK)
+            .open(&link)
+            .unwrap()
+    };
+    // Channel 0 starts at its home (6000 in head.toml): Get Position, then Get Errors.
+    f.write_all(&[0x90, 0x00, 0xA1]).unwrap();
+    let got = animatron_sim::pty::read_exact_timeout(&mut f, 4, Duration::from_secs(2)).unwrap();
+    assert_eq!(got, [0x70, 0x17, 0, 0]);
+    drop(f);
+    // SAFETY: signalling our own child by its pid.
+    unsafe { libc::kill(child.0.as_ref().unwrap().id() as i32, libc::SIGTERM) };
+    assert!(child.0.take().unwrap().wait().unwrap().success());
+    assert!(std::fs::symlink_metadata(&link).is_err());
+}
+
+#[test]
 fn bad_arguments_explain_themselves() {
     let out = Command::new(env!("CARGO_BIN_EXE_animatron-sim"))
         .args(["dynamixel", "--rig"])

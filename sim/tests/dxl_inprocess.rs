@@ -382,3 +382,56 @@ fn simulated_sessions_are_bit_for_bit_repeatable() {
     assert_eq!(a, run());
     assert!(a.lines().count() > 1000);
 }
+
+/// Velocity-based profile: the acceleration phase lasts t1 = 64 × PV / PA ms (e-Manual), then the
+/// velocity holds at Profile Velocity until the deceleration.
+#[test]
+fn profile_acceleration_time_follows_the_emanual() {
+    let mut b = DxlBus::new(1_000_000);
+    b.add(Model::Xm430W350, 1, 0);
+    let w = |a: u16, d: &[u8]| encode_instruction(1, inst::WRITE, &write_params(a, d));
+    // Extended position mode so a long move fits; PV 100 (22.9 rpm), PA 10 → t1 = 640 ms.
+    transfer(&mut b, 0, &w(addr::OPERATING_MODE, &[4]));
+    transfer(&mut b, 0, &w(addr::TORQUE_ENABLE, &[1]));
+    transfer(
+        &mut b,
+        0,
+        &w(addr::PROFILE_ACCELERATION, &10u32.to_le_bytes()),
+    );
+    transfer(&mut b, 0, &w(addr::PROFILE_VELOCITY, &100u32.to_le_bytes()));
+    transfer(
+        &mut b,
+        0,
+        &w(addr::GOAL_POSITION, &100_000i32.to_le_bytes()),
+    );
+    let vel_at = |b: &mut DxlBus, ms: u64| {
+        let s = transfer(
+            b,
+            ms * 1_000_000,
+            &encode_instruction(1, inst::READ, &[136, 0, 4, 0]),
+        );
+        i32::from_le_bytes(s[0].params[..4].try_into().unwrap())
+    };
+    // Velocity Trajectory (136) in 0.229 rpm: half way through t1 it is half of PV.
+    let half = vel_at(&mut b, 320);
+    assert!((48..=52).contains(&half), "{half}");
+    assert_eq!(vel_at(&mut b, 660), 100);
+    assert_eq!(vel_at(&mut b, 2000), 100);
+}
+
+/// The in-process link also runs on the real clock (nothing timed is asserted).
+#[test]
+fn byte_link_on_the_real_clock() {
+    let mut b = DxlBus::new(1_000_000);
+    b.add(Model::Xl330M288, 7, 0).set(addr::RETURN_DELAY, 0);
+    let mut link = ByteLink::new(b, animatron_sim::RealClock::new());
+    link.write_all(&encode_instruction(7, inst::PING, &[]))
+        .unwrap();
+    let mut got = Vec::new();
+    let mut buf = [0u8; 32];
+    while decode_status(&got).is_none() {
+        let n = link.read(&mut buf).unwrap();
+        got.extend_from_slice(&buf[..n]);
+    }
+    assert_eq!(decode_status(&got).unwrap().1.params, [0xB0, 0x04, 46]);
+}
