@@ -26,6 +26,14 @@
 //! [[rmd.motor]]
 //! id = 1                    # 1..32: request 0x140+id, reply 0x240+id
 //! angle = 0                 # initial multi-turn angle in 0.01°
+//!
+//! [[fault]]                 # scripted faults, times from the start of serving
+//! id = 3                    # device id; missing = all
+//! kind = "drop"             # drop, corrupt, delay, mute, unplug, hardware_error, brown_out
+//! from_ms = 1000
+//! until_ms = 2000           # missing = forever
+//! count = 1                 # only the first N replies in the window
+//! # delay_ms = 50 (delay), offset = 5 / xor = 1 (corrupt), bits = 0x20 (hardware_error)
 //! ```
 
 use crate::dxl::{DxlBus, Model};
@@ -56,6 +64,70 @@ pub struct DeviceList {
     pub dynamixel: Option<DxlSection>,
     pub maestro: Option<MaestroSection>,
     pub rmd: Option<RmdSection>,
+    /// Scripted faults, applied to whichever device the binary serves.
+    #[serde(default)]
+    pub fault: Vec<FaultEntry>,
+}
+
+/// One `[[fault]]`: times in ms from the start of serving.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultEntry {
+    /// Device id (servo id, Maestro device number, RMD motor id); missing = every device.
+    pub id: Option<u8>,
+    /// "drop", "corrupt", "delay", "mute", "unplug", "hardware_error", "brown_out".
+    pub kind: String,
+    #[serde(default)]
+    pub from_ms: u64,
+    /// Missing = until the end.
+    pub until_ms: Option<u64>,
+    /// Only the first N replies in the window.
+    pub count: Option<u32>,
+    /// For "delay": how long, ms.
+    pub delay_ms: Option<u64>,
+    /// For "corrupt": which byte (default 5) and the XOR mask (default 0x01).
+    pub offset: Option<usize>,
+    pub xor: Option<u8>,
+    /// For "hardware_error": the Hardware Error Status bits (e.g. 0x20 overload).
+    pub bits: Option<u8>,
+}
+
+impl FaultEntry {
+    /// The fault this entry describes.
+    pub fn to_fault(&self) -> Result<crate::fault::Fault, String> {
+        use crate::fault::{Fault, FaultKind};
+        const MS: u64 = 1_000_000;
+        let kind = match self.kind.as_str() {
+            "drop" => FaultKind::Drop,
+            "corrupt" => FaultKind::Corrupt {
+                offset: self.offset.unwrap_or(5),
+                xor: self.xor.unwrap_or(1),
+            },
+            "delay" => {
+                FaultKind::Delay(self.delay_ms.ok_or("a \"delay\" fault needs delay_ms")? * MS)
+            }
+            "mute" => FaultKind::Mute,
+            "unplug" => FaultKind::Unplug,
+            "hardware_error" => {
+                FaultKind::HardwareError(self.bits.ok_or("a \"hardware_error\" fault needs bits")?)
+            }
+            "brown_out" => FaultKind::BrownOut,
+            k => {
+                return Err(format!(
+                    "unknown fault kind {k:?}; expected drop, corrupt, delay, mute, unplug, hardware_error or brown_out"
+                ));
+            }
+        };
+        let id = if kind == FaultKind::Unplug {
+            None
+        } else {
+            self.id
+        };
+        let until = self.until_ms.map_or(u64::MAX, |u| u.saturating_mul(MS));
+        let mut f = Fault::new(id, self.from_ms.saturating_mul(MS), until, kind);
+        f.count = self.count;
+        Ok(f)
+    }
 }
 
 /// `[dynamixel]`.
@@ -178,6 +250,11 @@ impl DeviceList {
                 }
             }
         }
+        for f in &self.fault {
+            if let Err(msg) = f.to_fault() {
+                return bad(msg);
+            }
+        }
         if let Some(Err(msg)) = self.maestro() {
             return bad(msg);
         }
@@ -189,6 +266,17 @@ impl DeviceList {
             }
         }
         Ok(())
+    }
+
+    /// The scripted faults, as a plan with times measured from the start of serving.
+    pub fn fault_plan(&self) -> crate::fault::FaultPlan {
+        let mut p = crate::fault::FaultPlan::default();
+        for f in &self.fault {
+            if let Ok(f) = f.to_fault() {
+                p.push(f);
+            }
+        }
+        p
     }
 
     /// The Maestro this list describes, if any.
@@ -245,6 +333,28 @@ mod tests {
         let l = DeviceList::parse(text, "head.toml").unwrap();
         let bus = l.dynamixel_bus();
         assert!(!bus.servos().is_empty());
+    }
+
+    #[test]
+    fn faults_parse() {
+        let l = DeviceList::parse(
+            "[[fault]]\nid = 2\nkind = \"delay\"\ndelay_ms = 50\nfrom_ms = 10\ncount = 1\n[[fault]]\nkind = \"unplug\"\nfrom_ms = 5\nuntil_ms = 6\n",
+            "x",
+        )
+        .unwrap();
+        let f = l.fault[0].to_fault().unwrap();
+        assert_eq!(
+            (f.id, f.from, f.count, f.kind),
+            (
+                Some(2),
+                10_000_000,
+                Some(1),
+                crate::fault::FaultKind::Delay(50_000_000)
+            )
+        );
+        assert!(l.fault_plan().unplugged(5_500_000));
+        let e = DeviceList::parse("[[fault]]\nkind = \"fire\"\n", "x").unwrap_err();
+        assert!(e.to_string().contains("unknown fault kind"), "{e}");
     }
 
     #[test]

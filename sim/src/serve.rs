@@ -123,6 +123,7 @@ pub fn serve(
                 return Err(missing("dynamixel"));
             }
             let mut bus = list.dynamixel_bus();
+            bus.faults = list.fault_plan();
             if let Some(b) = baud {
                 bus.set_baud_rate(b);
             }
@@ -133,6 +134,7 @@ pub fn serve(
                 .maestro()
                 .ok_or_else(|| missing("maestro"))?
                 .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+            m.faults = list.fault_plan();
             if let Some(b) = baud {
                 m.set_baud(b);
             }
@@ -140,6 +142,7 @@ pub fn serve(
         }
         "rmd-slcan" => {
             let (mut bus, serial_baud) = list.rmd_bus().ok_or_else(|| missing("rmd"))?;
+            bus.faults = list.fault_plan();
             // A CAN capture is a candump log of the bus, which can-utils and python-can read.
             if let Some(path) = capture {
                 let file = std::io::BufWriter::new(std::fs::File::create(path)?);

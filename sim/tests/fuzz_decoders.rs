@@ -18,6 +18,7 @@ proptest! {
     #[test]
     fn capture_parser_and_replayer_never_panic(text in "\\PC{0,200}", bytes in proptest::collection::vec(any::<u8>(), 0..100)) {
         let _ = animatron_sim::Capture::parse(&text);
+        let _ = animatron_sim::DeviceList::parse(&text, "fuzz");
         let _ = animatron_sim::Capture::parse(&format!("baud 9600\n{text}"));
         let c = animatron_sim::Capture::parse("baud 9600\n0.1 > 0102\n0.2 < 03\n").unwrap();
         let mut r = animatron_sim::Replayer::new(&c);

@@ -289,6 +289,7 @@ impl Model {
             it(44, 4, RW, vel_limit, Static(0, vel_limit_max)),
             it(48, 4, RW, 4095, Static(0, 4095)),
             it(52, 4, RW, 0, Static(0, 4095)),
+            it(60, 1, RW, 0, Static(0, 3)), // Startup Configuration (FW ≥ 46)
             it(63, 1, RW, shutdown, Static(0, 255)),
             it(64, 1, RW, 0, Static(0, 1)),
             it(65, 1, RW, 0, Static(0, 1)),
