@@ -16,6 +16,9 @@
 //! - [`capture`]: recording traffic, and replaying a recording to a client.
 //! - [`pty`]: a device served on a pseudo-terminal ([`pty::PtyServer`]).
 //! - [`rig`]: the device list file.
+//! - [`serve`]: a device list served on a pty, as the `animatron-sim` binary does.
+//!
+//! `sim/README.md` documents the device list and capture formats and the binary.
 
 pub mod can;
 pub mod capture;
