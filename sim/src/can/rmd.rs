@@ -6,7 +6,7 @@
 //! error, 0xB3 communication-loss protection. Other commands get no reply. Positions are in 0.01°.
 //!
 //! Recalled, not verified against the V3 manual: the 0x9A layout past the temperature
-//! ([3] brake, [4..5] voltage 0.1 V, [6..7] error bits), the error bit values, and that the
+//! (byte 3 brake, bytes 4–5 voltage in 0.1 V, bytes 6–7 error bits), the error bit values, and that the
 //! communication-loss protection turns the motor off.
 
 use super::bus::CanNode;
