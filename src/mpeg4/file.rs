@@ -1,0 +1,590 @@
+//! The .fap and .bap text files: the reader that accepts what real players
+//! write, and the writer that writes the standard form.
+//!
+//! Layout (../shared/reference/mpeg4.md §3.4, greta-engine.md §1.2):
+//!
+//! ```text
+//! 2.1 <name> <fps> <nframes>     header; the name may hold spaces
+//! m1 m2 ... mN                   mask line: one 0/1 per parameter
+//! f v_a v_b ...                  data line: frame number, then the masked values
+//! ```
+//!
+//! What the reader tolerates, because real files do it: a name with spaces
+//! (fps and frame count are the last two header tokens); 68 or 69 FAP mask
+//! tokens (Greta writes 69); 186, 295 or 296 BAP mask tokens; FAP 1 and FAP 2
+//! as one token each (Greta) or as the standard's 4 and 6; `#` comment lines,
+//! CRLF, trailing spaces, blank lines; a header frame count that disagrees
+//! with the body (a warning). Anything else is an error naming the file, line
+//! and column and what was expected. The reader never panics.
+
+use std::fmt;
+use std::io::{self, Write};
+use std::path::Path;
+
+use super::frame::{BAP_SLOTS, FAP_SLOTS, Frame, Sequence, Tokens};
+
+/// Which parameter set a file carries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Fap,
+    Bap,
+}
+
+impl Kind {
+    /// Mask token counts real writers produce.
+    fn mask_counts(self) -> &'static [usize] {
+        match self {
+            Kind::Fap => &[68, 69],
+            Kind::Bap => &[186, 295, 296],
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Kind::Fap => "FAP",
+            Kind::Bap => "BAP",
+        }
+    }
+
+    /// Guess from the file name's extension.
+    pub fn from_path(path: &Path) -> Option<Kind> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "fap" => Some(Kind::Fap),
+            "bap" => Some(Kind::Bap),
+            _ => None,
+        }
+    }
+}
+
+/// Where in a file something was found (1-based line and column).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Location {
+    pub file: String,
+    pub line: usize,
+    pub column: usize,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}", self.file, self.line, self.column)
+    }
+}
+
+/// A malformed file: where, and what was expected there.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{at}: {message}")]
+pub struct ParseError {
+    pub at: Location,
+    pub message: String,
+}
+
+/// Reading a file: it could not be opened, or it is malformed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: io::Error },
+    #[error(transparent)]
+    Parse(#[from] ParseError),
+}
+
+/// Something a reader tolerated but the user should know.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Warning {
+    pub at: Location,
+    pub message: String,
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: warning: {}", self.at, self.message)
+    }
+}
+
+/// A file read successfully, with what was tolerated on the way.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Parsed<const N: usize> {
+    pub sequence: Sequence<N>,
+    /// The version token of the header (`2.1`, `3.2`, ...).
+    pub version: String,
+    /// The frame count the header claimed.
+    pub header_frames: u64,
+    /// Mask tokens per line as found (68/69, 186/295/296).
+    pub mask_tokens: usize,
+    pub warnings: Vec<Warning>,
+}
+
+/// Read a .fap file.
+pub fn read_fap(path: &Path) -> Result<Parsed<FAP_SLOTS>, ReadError> {
+    let text = read_text(path)?;
+    Ok(parse(&text, &display_name(path), Kind::Fap)?)
+}
+
+/// Read a .bap file.
+pub fn read_bap(path: &Path) -> Result<Parsed<BAP_SLOTS>, ReadError> {
+    let text = read_text(path)?;
+    Ok(parse(&text, &display_name(path), Kind::Bap)?)
+}
+
+/// Parse .fap text; `file` names it in errors.
+pub fn parse_fap(text: &str, file: &str) -> Result<Parsed<FAP_SLOTS>, ParseError> {
+    parse(text, file, Kind::Fap)
+}
+
+/// Parse .bap text; `file` names it in errors.
+pub fn parse_bap(text: &str, file: &str) -> Result<Parsed<BAP_SLOTS>, ParseError> {
+    parse(text, file, Kind::Bap)
+}
+
+fn read_text(path: &Path) -> Result<String, ReadError> {
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    // Players write ASCII; a stray Latin-1 byte in a name must not stop a read.
+    Ok(match String::from_utf8(bytes) {
+        Ok(s) => s,
+        Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
+    })
+}
+
+fn display_name(path: &Path) -> String {
+    path.display().to_string()
+}
+
+/// Byte ranges of the whitespace-separated tokens of a line.
+struct LineTokens<'a> {
+    line: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Iterator for LineTokens<'a> {
+    type Item = (usize, &'a [u8]);
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        let l = self.line;
+        let mut i = self.pos;
+        while i < l.len() && l[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        if i >= l.len() {
+            self.pos = i;
+            return None;
+        }
+        let start = i;
+        while i < l.len() && !l[i].is_ascii_whitespace() {
+            i += 1;
+        }
+        self.pos = i;
+        Some((start, &l[start..i]))
+    }
+}
+
+fn tokens(line: &[u8]) -> LineTokens<'_> {
+    LineTokens { line, pos: 0 }
+}
+
+/// Content lines with their 1-based numbers: blank and `#` lines skipped,
+/// CR stripped.
+struct Lines<'a> {
+    text: &'a [u8],
+    pos: usize,
+    number: usize,
+}
+
+impl<'a> Iterator for Lines<'a> {
+    type Item = (usize, &'a [u8]);
+    fn next(&mut self) -> Option<Self::Item> {
+        while self.pos < self.text.len() {
+            let rest = &self.text[self.pos..];
+            let end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
+            let mut line = &rest[..end];
+            self.pos += end + 1;
+            self.number += 1;
+            if let [head @ .., b'\r'] = line {
+                line = head;
+            }
+            let first = line.iter().position(|b| !b.is_ascii_whitespace());
+            match first {
+                None => continue,
+                Some(i) if line[i] == b'#' => continue,
+                Some(_) => return Some((self.number, line)),
+            }
+        }
+        None
+    }
+}
+
+/// Parse an integer token quickly; accepts an optional sign, and a decimal
+/// point followed only by zeros (some exporters write `12.0`).
+#[inline]
+fn parse_int(tok: &[u8]) -> Option<i64> {
+    let (neg, digits) = match tok.first()? {
+        b'-' => (true, &tok[1..]),
+        b'+' => (false, &tok[1..]),
+        _ => (false, tok),
+    };
+    if digits.is_empty() {
+        return None;
+    }
+    let mut v: i64 = 0;
+    let mut seen_point = false;
+    let mut any = false;
+    for &b in digits {
+        match b {
+            b'0'..=b'9' if !seen_point => {
+                v = v.checked_mul(10)?.checked_add((b - b'0') as i64)?;
+                any = true;
+            }
+            b'0' if seen_point => {}
+            b'.' if !seen_point => seen_point = true,
+            _ => return None,
+        }
+    }
+    any.then_some(if neg { -v } else { v })
+}
+
+fn show(tok: &[u8]) -> String {
+    String::from_utf8_lossy(tok).into_owned()
+}
+
+/// Parse a whole .fap or .bap text. `N` must match `kind` (69 for FAP, 297
+/// for BAP).
+pub fn parse<const N: usize>(text: &str, file: &str, kind: Kind) -> Result<Parsed<N>, ParseError> {
+    let params = N - 1;
+    let err = |line: usize, column: usize, message: String| ParseError {
+        at: Location {
+            file: file.to_string(),
+            line,
+            column,
+        },
+        message,
+    };
+    let mut lines = Lines {
+        text: text.as_bytes(),
+        pos: 0,
+        number: 0,
+    };
+    let Some((hline, header)) = lines.next() else {
+        return Err(err(
+            1,
+            1,
+            format!("expected a header `VERSION NAME FPS NFRAMES`, found an empty file"),
+        ));
+    };
+    let htoks: Vec<(usize, &[u8])> = tokens(header).collect();
+    if htoks.len() < 3 {
+        let col = header.len() + 1;
+        return Err(err(
+            hline,
+            col,
+            format!(
+                "expected a header `VERSION NAME FPS NFRAMES`, found {} token{}",
+                htoks.len(),
+                if htoks.len() == 1 { "" } else { "s" }
+            ),
+        ));
+    }
+    let (vcol, vtok) = htoks[0];
+    let version = show(vtok);
+    if version.parse::<f64>().is_err() {
+        return Err(err(
+            hline,
+            vcol + 1,
+            format!(
+                "expected a version number such as `2.1` at the start of the header, found `{version}`"
+            ),
+        ));
+    }
+    let (fcol, ftok) = htoks[htoks.len() - 2];
+    let fps = std::str::from_utf8(ftok)
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok());
+    let fps = match fps {
+        Some(f) if f.is_finite() && f > 0.0 => f,
+        _ => {
+            return Err(err(
+                hline,
+                fcol + 1,
+                format!(
+                    "expected the frame rate (a positive number) as the header's second-to-last token, found `{}`",
+                    show(ftok)
+                ),
+            ));
+        }
+    };
+    let (ncol, ntok) = htoks[htoks.len() - 1];
+    let header_frames = match parse_int(ntok) {
+        Some(n) if n >= 0 && !ntok.contains(&b'.') => n as u64,
+        _ => {
+            return Err(err(
+                hline,
+                ncol + 1,
+                format!(
+                    "expected the frame count (a whole number) as the header's last token, found `{}`",
+                    show(ntok)
+                ),
+            ));
+        }
+    };
+    let name_start = vcol + vtok.len();
+    let name = String::from_utf8_lossy(&header[name_start..fcol])
+        .trim()
+        .to_string();
+
+    let accepted = kind.mask_counts();
+    let mut frames: Vec<Frame<N>> = Vec::with_capacity(header_frames.min(1 << 20) as usize);
+    let mut warnings = Vec::new();
+    let mut mask_tokens = 0usize;
+    // Scratch for one data line's values; reused so reading does not allocate per frame.
+    let mut vals: Vec<(usize, i64, &[u8])> = Vec::with_capacity(params + 16);
+
+    while let Some((mline, mask)) = lines.next() {
+        let mut frame = Frame::<N>::default();
+        let mut count = 0usize;
+        let mut extra_flags = 0usize; // flags beyond the parameter count (Greta's 69th)
+        let mut last_end = 0usize;
+        for (col, tok) in tokens(mask) {
+            count += 1;
+            last_end = col + tok.len();
+            let on = match tok {
+                b"0" => false,
+                b"1" => true,
+                _ => {
+                    return Err(err(
+                        mline,
+                        col + 1,
+                        format!(
+                            "expected a mask value 0 or 1 for {} {count}, found `{}`",
+                            kind.label(),
+                            show(tok)
+                        ),
+                    ));
+                }
+            };
+            if count <= params {
+                frame.mask.set(count, on);
+            } else if on {
+                extra_flags += 1;
+            }
+        }
+        if !accepted.contains(&count) {
+            let want = accepted
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(" or ");
+            return Err(err(
+                mline,
+                last_end + 1,
+                format!("expected {want} mask values (0 or 1) on a mask line, found {count}"),
+            ));
+        }
+        if mask_tokens == 0 {
+            mask_tokens = count;
+        }
+
+        let Some((dline, data)) = lines.next() else {
+            return Err(err(
+                mline + 1,
+                1,
+                format!(
+                    "expected a data line (frame number and values) after the mask on line {mline}, found the end of the file"
+                ),
+            ));
+        };
+        let mut dtoks = tokens(data);
+        let (c0, t0) = dtoks.next().expect("content lines have a token");
+        frame.number = match parse_int(t0) {
+            Some(n) if (0..=u32::MAX as i64).contains(&n) => n as u32,
+            _ => {
+                return Err(err(
+                    dline,
+                    c0 + 1,
+                    format!(
+                        "expected a frame number (a whole number ≥ 0) at the start of the data line, found `{}`",
+                        show(t0)
+                    ),
+                ));
+            }
+        };
+        vals.clear();
+        let mut dend = c0 + t0.len();
+        for (col, tok) in dtoks {
+            dend = col + tok.len();
+            let Some(v) = parse_int(tok) else {
+                return Err(err(
+                    dline,
+                    col + 1,
+                    format!("expected an integer value, found `{}`", show(tok)),
+                ));
+            };
+            vals.push((col, v, tok));
+        }
+
+        // How many values the mask asks for: each low-level parameter one,
+        // FAP 1 one or four, FAP 2 one or six.
+        let hi1 = kind == Kind::Fap && frame.mask.get(1);
+        let hi2 = kind == Kind::Fap && frame.mask.get(2);
+        let low = (1..=params).filter(|&n| frame.mask.get(n)).count()
+            - usize::from(hi1)
+            - usize::from(hi2)
+            + extra_flags;
+        let mut options: [(usize, usize, usize); 4] = [(0, 0, 0); 4];
+        let mut nopt = 0;
+        for k1 in if hi1 { &[1usize, 4][..] } else { &[0][..] } {
+            for k2 in if hi2 { &[1usize, 6][..] } else { &[0][..] } {
+                options[nopt] = (low + k1 + k2, *k1, *k2);
+                nopt += 1;
+            }
+        }
+        let options = &options[..nopt];
+        let found = vals.len();
+        let Some(&(_, k1, k2)) = options.iter().find(|o| o.0 == found) else {
+            let mut want: Vec<usize> = options.iter().map(|o| o.0).collect();
+            want.sort_unstable();
+            let want = want
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(" or ");
+            let col = if found > options[0].0 && options.iter().all(|o| o.0 < found) {
+                vals[options.iter().map(|o| o.0).max().unwrap_or(0)].0 + 1
+            } else {
+                dend + 1
+            };
+            return Err(err(
+                dline,
+                col,
+                format!("expected {want} values after the mask on line {mline}, found {found}"),
+            ));
+        };
+
+        let mut it = vals.iter();
+        for n in 1..=params {
+            if !frame.mask.get(n) {
+                continue;
+            }
+            let k = match (kind, n) {
+                (Kind::Fap, 1) => k1,
+                (Kind::Fap, 2) => k2,
+                _ => 1,
+            };
+            let mut buf = [0i32; 6];
+            for slot in buf.iter_mut().take(k) {
+                let &(col, v, tok) = it.next().expect("count checked above");
+                *slot = i32::try_from(v).map_err(|_| {
+                    err(
+                        dline,
+                        col + 1,
+                        format!(
+                            "expected a value that fits in 32 bits, found `{}`",
+                            show(tok)
+                        ),
+                    )
+                })?;
+            }
+            frame.values[n] = buf[0];
+            match (kind, n) {
+                (Kind::Fap, 1) => frame.viseme = Tokens::from_slice(&buf[..k]),
+                (Kind::Fap, 2) => frame.expression = Tokens::from_slice(&buf[..k]),
+                _ => {}
+            }
+        }
+        frames.push(frame);
+    }
+
+    if frames.len() as u64 != header_frames {
+        warnings.push(Warning {
+            at: Location {
+                file: file.to_string(),
+                line: hline,
+                column: ncol + 1,
+            },
+            message: format!(
+                "the header says {header_frames} frames but the file holds {}; using the {} found",
+                frames.len(),
+                frames.len()
+            ),
+        });
+    }
+    Ok(Parsed {
+        sequence: Sequence { name, fps, frames },
+        version,
+        header_frames,
+        mask_tokens,
+        warnings,
+    })
+}
+
+/// Write a FAP sequence in the standard form.
+pub fn write_fap(seq: &Sequence<FAP_SLOTS>, out: &mut impl Write) -> io::Result<()> {
+    write(seq, out, Kind::Fap)
+}
+
+/// Write a BAP sequence in the standard form.
+pub fn write_bap(seq: &Sequence<BAP_SLOTS>, out: &mut impl Write) -> io::Result<()> {
+    write(seq, out, Kind::Bap)
+}
+
+/// The standard-form text of a FAP sequence.
+pub fn fap_to_string(seq: &Sequence<FAP_SLOTS>) -> String {
+    let mut v = Vec::new();
+    write_fap(seq, &mut v).expect("writing to memory");
+    String::from_utf8(v).expect("ascii")
+}
+
+/// The standard-form text of a BAP sequence.
+pub fn bap_to_string(seq: &Sequence<BAP_SLOTS>) -> String {
+    let mut v = Vec::new();
+    write_bap(seq, &mut v).expect("writing to memory");
+    String::from_utf8(v).expect("ascii")
+}
+
+/// Header `2.1 NAME FPS N`, then per frame the full mask line (68 or 296
+/// tokens) and the masked values as integers. FAP 1 and 2 are written with the
+/// tokens they hold (the standard's tuple, or Greta's single value).
+pub fn write<const N: usize>(
+    seq: &Sequence<N>,
+    out: &mut impl Write,
+    kind: Kind,
+) -> io::Result<()> {
+    let mut w = io::BufWriter::new(out);
+    let name: String = seq
+        .name
+        .chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect();
+    let name = name.trim();
+    let name = if name.is_empty() { "animatron" } else { name };
+    let fps = if seq.fps.fract() == 0.0 {
+        format!("{}", seq.fps as u64)
+    } else {
+        format!("{}", seq.fps)
+    };
+    writeln!(w, "2.1 {name} {fps} {}", seq.frames.len())?;
+    let mut line = String::with_capacity(4 * N);
+    for f in &seq.frames {
+        line.clear();
+        for n in 1..N {
+            line.push_str(if f.mask.get(n) { "1" } else { "0" });
+            line.push(if n + 1 < N { ' ' } else { '\n' });
+        }
+        w.write_all(line.as_bytes())?;
+        write!(w, "{}", f.number)?;
+        for n in 1..N {
+            if !f.mask.get(n) {
+                continue;
+            }
+            let hi: &[i32] = match (kind, n) {
+                (Kind::Fap, 1) if f.viseme.len > 0 => f.viseme.as_slice(),
+                (Kind::Fap, 2) if f.expression.len > 0 => f.expression.as_slice(),
+                _ => std::slice::from_ref(&f.values[n]),
+            };
+            for v in hi {
+                write!(w, " {v}")?;
+            }
+        }
+        writeln!(w)?;
+    }
+    w.flush()
+}
