@@ -1,1 +1,300 @@
-//! Animated GIF (lands next).
+//! A .fap sequence as an animated GIF at its frame rate.
+//!
+//! GIF counts time in hundredths of a second, so each frame's delay is the
+//! difference of rounded end times: a 25 fps file gets 4 cs per frame and a
+//! 30 fps file 3, 3, 4, … with no drift. Runs of identical held states are
+//! drawn once and shown for their whole duration, which keeps files small
+//! and rendering fast. All frames share one palette (NeuQuant over a few
+//! sample frames), with a cached colour lookup so mapping a frame is cheap.
+
+use std::io::Write;
+
+use color_quant::NeuQuant;
+use tiny_skia::Pixmap;
+
+use super::scene::Picture;
+use super::{FaceOptions, RenderError, face_picture};
+use crate::mpeg4::frame::{FAP_SLOTS, FapSequence, Held};
+
+/// What a GIF holds, for the command's one-line summary.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GifStats {
+    /// Frames in the source sequence.
+    pub source_frames: usize,
+    /// GIF frames written (identical consecutive states merged).
+    pub gif_frames: usize,
+    /// Total duration in seconds as the GIF plays it.
+    pub seconds: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Writes frames of one size into a looping GIF with a shared palette.
+pub struct GifWriter<W: Write> {
+    encoder: gif::Encoder<W>,
+    width: u16,
+    height: u16,
+    quant: NeuQuant,
+    /// 6-bit-per-channel colour → palette index, filled on first use.
+    lookup: Vec<u16>,
+    /// Time at the end of the frames added so far, seconds.
+    elapsed: f64,
+    /// Centiseconds already given to written or pending frames.
+    emitted_cs: u64,
+    pending: Option<(Vec<u8>, u64)>,
+    written: usize,
+}
+
+const UNSET: u16 = u16::MAX;
+
+impl<W: Write> GifWriter<W> {
+    /// `samples` are pictures representative of the animation's colours
+    /// (for a face: a few of its frames); they choose the palette.
+    pub fn new(out: W, width: u32, height: u32, samples: &[Pixmap]) -> Result<Self, RenderError> {
+        let (Ok(w), Ok(h)) = (u16::try_from(width), u16::try_from(height)) else {
+            return Err(RenderError::Size { width, height });
+        };
+        if w == 0 || h == 0 {
+            return Err(RenderError::Size { width, height });
+        }
+        let mut pixels = Vec::new();
+        for s in samples {
+            pixels.extend_from_slice(s.data());
+        }
+        if pixels.is_empty() {
+            return Err(RenderError::Empty(
+                "no sample frames for the GIF palette".into(),
+            ));
+        }
+        // Sample factor 10: a tenth of the pixels train the network; plenty
+        // for a few hundred thousand pixels of flat colours and their edges.
+        let quant = NeuQuant::new(10, 256, &pixels);
+        let mut encoder = gif::Encoder::new(out, w, h, &quant.color_map_rgb())
+            .map_err(|e| RenderError::Gif(e.to_string()))?;
+        encoder
+            .set_repeat(gif::Repeat::Infinite)
+            .map_err(|e| RenderError::Gif(e.to_string()))?;
+        Ok(GifWriter {
+            encoder,
+            width: w,
+            height: h,
+            quant,
+            lookup: vec![UNSET; 1 << 18],
+            elapsed: 0.0,
+            emitted_cs: 0,
+            pending: None,
+            written: 0,
+        })
+    }
+
+    fn indices(&mut self, pixmap: &Pixmap) -> Vec<u8> {
+        let mut out = Vec::with_capacity(pixmap.data().len() / 4);
+        for px in pixmap.data().chunks_exact(4) {
+            // Pictures are opaque, so premultiplied equals straight colour.
+            let key = ((px[0] as usize >> 2) << 12)
+                | ((px[1] as usize >> 2) << 6)
+                | (px[2] as usize >> 2);
+            let mut idx = self.lookup[key];
+            if idx == UNSET {
+                idx = self.quant.index_of(&[px[0], px[1], px[2], 255]) as u16;
+                self.lookup[key] = idx;
+            }
+            out.push(idx as u8);
+        }
+        out
+    }
+
+    /// Add a frame shown for `seconds`.
+    pub fn add(&mut self, pixmap: &Pixmap, seconds: f64) -> Result<(), RenderError> {
+        if pixmap.width() != self.width as u32 || pixmap.height() != self.height as u32 {
+            return Err(RenderError::Size {
+                width: pixmap.width(),
+                height: pixmap.height(),
+            });
+        }
+        self.elapsed += seconds.max(0.0);
+        let end_cs = (self.elapsed * 100.0).round() as u64;
+        let delay = end_cs.saturating_sub(self.emitted_cs);
+        if delay == 0 {
+            return Ok(()); // shorter than GIF can show; the next frame takes over
+        }
+        self.emitted_cs = end_cs;
+        let indices = self.indices(pixmap);
+        match &mut self.pending {
+            Some((prev, d)) if *prev == indices => *d += delay,
+            _ => {
+                self.flush()?;
+                self.pending = Some((indices, delay));
+            }
+        }
+        Ok(())
+    }
+
+    /// Extend the last frame by `seconds` (the state did not change).
+    pub fn extend(&mut self, seconds: f64) {
+        self.elapsed += seconds.max(0.0);
+        if let Some((_, d)) = &mut self.pending {
+            let end_cs = (self.elapsed * 100.0).round() as u64;
+            *d += end_cs.saturating_sub(self.emitted_cs);
+            self.emitted_cs = end_cs;
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), RenderError> {
+        if let Some((indices, delay)) = self.pending.take() {
+            // A delay longer than GIF's 655 s field is split over repeats.
+            let mut left = delay;
+            while left > 0 {
+                let d = left.min(u16::MAX as u64);
+                let mut frame =
+                    gif::Frame::from_indexed_pixels(self.width, self.height, indices.clone(), None);
+                frame.delay = d as u16;
+                self.encoder
+                    .write_frame(&frame)
+                    .map_err(|e| RenderError::Gif(e.to_string()))?;
+                self.written += 1;
+                left -= d;
+            }
+        }
+        Ok(())
+    }
+
+    /// Write the last frame and the trailer; returns frames written and seconds.
+    pub fn finish(mut self) -> Result<(usize, f64), RenderError> {
+        self.flush()?;
+        let cs = self.emitted_cs;
+        self.encoder
+            .into_inner()
+            .map_err(|e| RenderError::Gif(e.to_string()))?;
+        Ok((self.written, cs as f64 / 100.0))
+    }
+}
+
+/// How long each frame of a sequence shows: until the next frame's number,
+/// and one frame period for the last.
+pub fn frame_durations(seq: &FapSequence) -> Vec<f64> {
+    let period = 1.0 / seq.fps;
+    let n = seq.frames.len();
+    (0..n)
+        .map(|i| match seq.frames.get(i + 1) {
+            Some(next) => next.number.saturating_sub(seq.frames[i].number).max(1) as f64 * period,
+            None => period,
+        })
+        .collect()
+}
+
+/// Render a whole sequence (held states, as a player shows them) into a GIF.
+pub fn write_gif(
+    seq: &FapSequence,
+    options: &FaceOptions,
+    out: impl Write,
+) -> Result<GifStats, RenderError> {
+    if seq.frames.is_empty() {
+        return Err(RenderError::Empty(format!("`{}` has no frames", seq.name)));
+    }
+    if !(seq.fps.is_finite() && seq.fps > 0.0) {
+        return Err(RenderError::Empty(format!(
+            "`{}` has frame rate {}, so its frames have no duration",
+            seq.name, seq.fps
+        )));
+    }
+    let states: Vec<Held<FAP_SLOTS>> = seq.held().collect();
+    let durations = frame_durations(seq);
+    let draw = |v: &Held<FAP_SLOTS>| -> Picture { face_picture(v, options) };
+    // Palette from five frames spread over the sequence.
+    let n = states.len();
+    let mut samples = Vec::new();
+    let mut picks: Vec<usize> = (0..5).map(|k| k * (n - 1) / 4).collect();
+    picks.dedup();
+    for i in picks {
+        samples.push(draw(&states[i]).to_pixmap()?);
+    }
+    let mut writer = GifWriter::new(out, options.width, options.height, &samples)?;
+    let mut pixmap = Pixmap::new(options.width, options.height).ok_or(RenderError::Size {
+        width: options.width,
+        height: options.height,
+    })?;
+    for (i, state) in states.iter().enumerate() {
+        if i > 0 && states[i - 1] == *state {
+            writer.extend(durations[i]);
+            continue;
+        }
+        draw(state).draw_into(&mut pixmap);
+        writer.add(&pixmap, durations[i])?;
+    }
+    let (gif_frames, seconds) = writer.finish()?;
+    Ok(GifStats {
+        source_frames: n,
+        gif_frames,
+        seconds,
+        width: options.width,
+        height: options.height,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpeg4::frame::FapFrame;
+
+    fn seq(fps: f64, values: &[i32]) -> FapSequence {
+        let mut s = FapSequence::new("test", fps);
+        for (i, &v) in values.iter().enumerate() {
+            let mut f = FapFrame::new(i as u32);
+            f.set(3, v);
+            s.frames.push(f);
+        }
+        s
+    }
+
+    fn small() -> FaceOptions {
+        FaceOptions::default().with_size(40, 50)
+    }
+
+    #[test]
+    fn delays_add_up_to_the_duration_without_drift() {
+        // 30 fps, 30 different frames: exactly 1 s = 100 cs in total.
+        let values: Vec<i32> = (0..30).map(|i| i * 30).collect();
+        let mut out = Vec::new();
+        let stats = write_gif(&seq(30.0, &values), &small(), &mut out).unwrap();
+        assert_eq!(stats.seconds, 1.0);
+        let mut total = 0u32;
+        let mut frames = 0;
+        let mut dec = gif::DecodeOptions::new();
+        dec.set_color_output(gif::ColorOutput::Indexed);
+        let mut r = dec.read_info(out.as_slice()).unwrap();
+        while let Some(f) = r.read_next_frame().unwrap() {
+            total += f.delay as u32;
+            frames += 1;
+            assert!(f.delay == 3 || f.delay == 4, "{}", f.delay);
+        }
+        assert_eq!(total, 100);
+        assert_eq!(frames, stats.gif_frames);
+    }
+
+    #[test]
+    fn held_runs_become_one_frame() {
+        // Frame 0 opens the jaw; frames 1..24 repeat it: one GIF frame of 1 s.
+        let mut s = seq(25.0, &[400]);
+        for i in 1..25 {
+            s.frames.push(FapFrame::new(i));
+        }
+        let mut out = Vec::new();
+        let stats = write_gif(&s, &small(), &mut out).unwrap();
+        assert_eq!(stats.gif_frames, 1);
+        assert_eq!(stats.seconds, 1.0);
+    }
+
+    #[test]
+    fn empty_or_rateless_sequences_are_errors() {
+        let mut out = Vec::new();
+        assert!(matches!(
+            write_gif(&seq(25.0, &[]), &small(), &mut out),
+            Err(RenderError::Empty(_))
+        ));
+        assert!(matches!(
+            write_gif(&seq(0.0, &[1]), &small(), &mut out),
+            Err(RenderError::Empty(_))
+        ));
+    }
+}
