@@ -1,1 +1,571 @@
-//! Plots (land next).
+//! Plots for a run report (`animatron play --report DIR`): per channel the
+//! commanded and achieved position over time, velocity against its limit,
+//! and the histogram of tick lateness. Drawn with the same [`Picture`] paths
+//! as the face, labels in the embedded font, so a report needs no plotting
+//! library and no font on the machine.
+
+use super::RenderError;
+use super::scene::{Colour, Item, Path, Picture, Px};
+use super::text::{self, Align};
+
+/// One line on a time-series plot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Series<'a> {
+    pub label: &'a str,
+    /// (x, y) in data units, x ascending; non-finite points break the line.
+    pub points: &'a [(f64, f64)],
+    pub colour: Colour,
+    /// Dashed (e.g. a limit) rather than solid.
+    pub dashed: bool,
+}
+
+impl<'a> Series<'a> {
+    pub fn line(label: &'a str, points: &'a [(f64, f64)], colour: Colour) -> Self {
+        Series {
+            label,
+            points,
+            colour,
+            dashed: false,
+        }
+    }
+
+    pub fn dashed(label: &'a str, points: &'a [(f64, f64)], colour: Colour) -> Self {
+        Series {
+            label,
+            points,
+            colour,
+            dashed: true,
+        }
+    }
+}
+
+/// Colours for series, distinct in print and for common colour blindness
+/// (Okabe–Ito order).
+pub const SERIES_COLOURS: [Colour; 7] = [
+    Colour::rgb(0, 114, 178),
+    Colour::rgb(213, 94, 0),
+    Colour::rgb(0, 158, 115),
+    Colour::rgb(204, 121, 167),
+    Colour::rgb(230, 159, 0),
+    Colour::rgb(86, 180, 233),
+    Colour::rgb(0, 0, 0),
+];
+
+/// Size and axis titles of a plot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotOptions {
+    pub width: u32,
+    pub height: u32,
+    pub x_label: String,
+    pub y_label: String,
+}
+
+impl Default for PlotOptions {
+    fn default() -> Self {
+        PlotOptions {
+            width: 720,
+            height: 360,
+            x_label: "time (s)".into(),
+            y_label: String::new(),
+        }
+    }
+}
+
+impl PlotOptions {
+    pub fn labels(mut self, x: &str, y: &str) -> Self {
+        self.x_label = x.into();
+        self.y_label = y.into();
+        self
+    }
+
+    pub fn size(mut self, width: u32, height: u32) -> Self {
+        self.width = width;
+        self.height = height;
+        self
+    }
+}
+
+const INK: Colour = Colour::rgb(34, 38, 46);
+const GRID: Colour = Colour::rgb(226, 229, 234);
+const AXIS: Colour = Colour::rgb(120, 126, 136);
+
+/// Tick positions at 1, 2 or 5 × 10^k covering [lo, hi], about `target` of them.
+pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64) {
+    if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
+        return (vec![lo], 1.0);
+    }
+    let raw = (hi - lo) / target.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|k| k * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    let ticks = (first..=last).map(|i| i as f64 * step).collect();
+    (ticks, step)
+}
+
+/// A tick label with as many decimals as the step needs.
+fn tick_label(v: f64, step: f64) -> String {
+    let decimals = if step >= 1.0 {
+        0
+    } else {
+        (-step.log10().floor()) as usize
+    };
+    let s = format!("{v:.decimals$}");
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+        s[1..].to_string()
+    } else {
+        s
+    }
+}
+
+struct Frame {
+    x0: f32,
+    y0: f32,
+    x1: f32,
+    y1: f32,
+    xr: (f64, f64),
+    yr: (f64, f64),
+}
+
+impl Frame {
+    fn px(&self, x: f64, y: f64) -> Px {
+        let tx = ((x - self.xr.0) / (self.xr.1 - self.xr.0)) as f32;
+        let ty = ((y - self.yr.0) / (self.yr.1 - self.yr.0)) as f32;
+        Px::new(
+            self.x0 + tx * (self.x1 - self.x0),
+            self.y1 - ty * (self.y1 - self.y0),
+        )
+    }
+}
+
+fn pad(lo: f64, hi: f64, k: f64) -> (f64, f64) {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-12 {
+        let d = if lo.abs() > 1e-9 { lo.abs() * 0.1 } else { 1.0 };
+        return (lo - d, hi + d);
+    }
+    let d = (hi - lo) * k;
+    (lo - d, hi + d)
+}
+
+/// Axes, grid, tick labels, titles; returns the plotting frame.
+fn axes(pic: &mut Picture, title: &str, xr: (f64, f64), yr: (f64, f64), o: &PlotOptions) -> Frame {
+    let (w, h) = (o.width as f32, o.height as f32);
+    let size = (h / 30.0).clamp(9.0, 14.0);
+    let title_size = size * 1.2;
+    let x0 = 14.0 + size * 5.0;
+    let x1 = w - 16.0;
+    let y0 = 12.0 + title_size * 1.6;
+    let y1 = h - size * 3.6;
+    let f = Frame {
+        x0,
+        y0,
+        x1: x1.max(x0 + 1.0),
+        y1: y1.max(y0 + 1.0),
+        xr,
+        yr,
+    };
+    pic.push(text::label(
+        &text::fit(title, title_size, w - 20.0),
+        w / 2.0,
+        8.0 + title_size,
+        title_size,
+        Align::Centre,
+        INK,
+    ));
+    let target_x = ((f.x1 - f.x0) / (size * 6.0)).max(2.0) as usize;
+    let target_y = ((f.y1 - f.y0) / (size * 3.0)).max(2.0) as usize;
+    let (xt, xs) = nice_ticks(xr.0, xr.1, target_x);
+    let (yt, ys) = nice_ticks(yr.0, yr.1, target_y);
+    for &x in &xt {
+        let p = f.px(x, yr.0);
+        pic.push(Item::stroke(
+            Path::line(Px::new(p.x, f.y0), Px::new(p.x, f.y1)),
+            GRID,
+            1.0,
+        ));
+        pic.push(Item::stroke(
+            Path::line(Px::new(p.x, f.y1), Px::new(p.x, f.y1 + 4.0)),
+            AXIS,
+            1.0,
+        ));
+        pic.push(text::label(
+            &tick_label(x, xs),
+            p.x,
+            f.y1 + 6.0 + size,
+            size,
+            Align::Centre,
+            INK,
+        ));
+    }
+    for &y in &yt {
+        let p = f.px(xr.0, y);
+        pic.push(Item::stroke(
+            Path::line(Px::new(f.x0, p.y), Px::new(f.x1, p.y)),
+            GRID,
+            1.0,
+        ));
+        pic.push(Item::stroke(
+            Path::line(Px::new(f.x0 - 4.0, p.y), Px::new(f.x0, p.y)),
+            AXIS,
+            1.0,
+        ));
+        pic.push(text::label(
+            &tick_label(y, ys),
+            f.x0 - 6.0,
+            p.y + text::cap_height(size) / 2.0,
+            size,
+            Align::Right,
+            INK,
+        ));
+    }
+    let mut frame = Path::rect(f.x0, f.y0, f.x1 - f.x0, f.y1 - f.y0);
+    frame.close();
+    pic.push(Item::stroke(frame, AXIS, 1.0));
+    pic.push(text::label(
+        &o.x_label,
+        (f.x0 + f.x1) / 2.0,
+        h - size * 0.6,
+        size,
+        Align::Centre,
+        INK,
+    ));
+    if !o.y_label.is_empty() {
+        // A vertical title would need rotated glyphs; a short one above the
+        // axis reads as well.
+        pic.push(text::label(
+            &o.y_label,
+            6.0,
+            f.y0 - size * 0.5,
+            size,
+            Align::Left,
+            INK,
+        ));
+    }
+    f
+}
+
+/// Keep a line's shape with at most about four points per pixel column.
+fn decimate(points: &[(f64, f64)], f: &Frame) -> Vec<Option<Px>> {
+    let cols = (f.x1 - f.x0).max(1.0) as usize;
+    if points.len() <= 4 * cols {
+        return points
+            .iter()
+            .map(|&(x, y)| (x.is_finite() && y.is_finite()).then(|| f.px(x, y)))
+            .collect();
+    }
+    let mut out = Vec::new();
+    let mut col = usize::MAX;
+    let mut bucket: Vec<Px> = Vec::new();
+    let flush = |bucket: &mut Vec<Px>, out: &mut Vec<Option<Px>>| {
+        if bucket.is_empty() {
+            return;
+        }
+        let first = bucket[0];
+        let last = *bucket.last().unwrap_or(&first);
+        let lo = bucket
+            .iter()
+            .copied()
+            .fold(first, |a, b| if b.y > a.y { b } else { a });
+        let hi = bucket
+            .iter()
+            .copied()
+            .fold(first, |a, b| if b.y < a.y { b } else { a });
+        out.extend([Some(first), Some(lo), Some(hi), Some(last)]);
+        bucket.clear();
+    };
+    for &(x, y) in points {
+        if !(x.is_finite() && y.is_finite()) {
+            flush(&mut bucket, &mut out);
+            out.push(None);
+            continue;
+        }
+        let p = f.px(x, y);
+        let c = (p.x - f.x0).max(0.0) as usize;
+        if c != col {
+            flush(&mut bucket, &mut out);
+            col = c;
+        }
+        bucket.push(p);
+    }
+    flush(&mut bucket, &mut out);
+    out
+}
+
+/// A time-series plot: each series a line, a legend, optional fixed y range.
+pub fn time_series(
+    title: &str,
+    series: &[Series],
+    y_limits: Option<(f64, f64)>,
+    options: &PlotOptions,
+) -> Picture {
+    let mut pic = Picture::new(options.width, options.height, Colour::rgb(255, 255, 255));
+    let finite = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+    };
+    let (mut xl, mut xh, mut yl, mut yh) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in finite() {
+        xl = xl.min(x);
+        xh = xh.max(x);
+        yl = yl.min(y);
+        yh = yh.max(y);
+    }
+    let any = finite().next().is_some();
+    let xr = if any { pad(xl, xh, 0.0) } else { (0.0, 1.0) };
+    let yr = match y_limits {
+        Some((a, b)) if a.is_finite() && b.is_finite() && b > a => (a, b),
+        _ if any => pad(yl, yh, 0.06),
+        _ => (0.0, 1.0),
+    };
+    let f = axes(&mut pic, title, xr, yr, options);
+    let mut lines = Vec::new();
+    for s in series {
+        let mut path = Path::new();
+        let mut pen_down = false;
+        for p in decimate(s.points, &f) {
+            match p {
+                Some(p) if pen_down => {
+                    path.line_to(p);
+                }
+                Some(p) => {
+                    path.move_to(p);
+                    pen_down = true;
+                }
+                None => pen_down = false,
+            }
+        }
+        lines.push(Item::Stroke {
+            path,
+            colour: s.colour,
+            width: 1.6,
+            dash: s.dashed.then_some((6.0, 4.0)),
+        });
+    }
+    pic.push(Item::Clipped {
+        clip: Path::rect(f.x0, f.y0, f.x1 - f.x0, f.y1 - f.y0),
+        items: lines,
+    });
+    if !any {
+        pic.push(text::label(
+            "no data",
+            (f.x0 + f.x1) / 2.0,
+            (f.y0 + f.y1) / 2.0,
+            14.0,
+            Align::Centre,
+            AXIS,
+        ));
+    }
+    legend(&mut pic, series, &f, options);
+    pic
+}
+
+fn legend(pic: &mut Picture, series: &[Series], f: &Frame, o: &PlotOptions) {
+    let named: Vec<&Series> = series.iter().filter(|s| !s.label.is_empty()).collect();
+    if named.is_empty() {
+        return;
+    }
+    let size = (o.height as f32 / 30.0).clamp(9.0, 14.0);
+    let row = size * 1.5;
+    let swatch = size * 2.0;
+    let w = named
+        .iter()
+        .map(|s| text::width(s.label, size))
+        .fold(0.0, f32::max)
+        + swatch
+        + size * 1.6;
+    let h = row * named.len() as f32 + size * 0.6;
+    let (x, y) = (f.x1 - w - 6.0, f.y0 + 6.0);
+    pic.push(Item::fill(
+        Path::rect(x, y, w, h),
+        Colour::rgba(255, 255, 255, 225),
+    ));
+    pic.push(Item::stroke(Path::rect(x, y, w, h), GRID, 1.0));
+    for (i, s) in named.iter().enumerate() {
+        let cy = y + size * 0.3 + row * (i as f32 + 0.5);
+        pic.push(Item::Stroke {
+            path: Path::line(
+                Px::new(x + size * 0.5, cy),
+                Px::new(x + size * 0.5 + swatch, cy),
+            ),
+            colour: s.colour,
+            width: 2.0,
+            dash: s.dashed.then_some((5.0, 3.0)),
+        });
+        pic.push(text::label(
+            s.label,
+            x + size + swatch,
+            cy + text::cap_height(size) / 2.0,
+            size,
+            Align::Left,
+            INK,
+        ));
+    }
+}
+
+/// [`time_series`] as PNG bytes.
+pub fn time_series_png(
+    title: &str,
+    series: &[Series],
+    y_limits: Option<(f64, f64)>,
+    options: &PlotOptions,
+) -> Result<Vec<u8>, RenderError> {
+    time_series(title, series, y_limits, options).to_png()
+}
+
+/// Summary numbers drawn on a histogram.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Summary {
+    pub count: usize,
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+/// Count, median, 99th percentile (nearest rank) and maximum of the finite samples.
+pub fn summary(samples: &[f64]) -> Option<Summary> {
+    let mut v: Vec<f64> = samples.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    Some(Summary {
+        count: v.len(),
+        median: rank(0.5),
+        p99: rank(0.99),
+        max: v[v.len() - 1],
+    })
+}
+
+/// Bin counts of the finite samples over [lo, hi] in `bins` equal bins.
+pub fn bin(samples: &[f64], bins: usize) -> (f64, f64, Vec<u64>) {
+    let bins = bins.max(1);
+    let finite = samples.iter().copied().filter(|x| x.is_finite());
+    let (lo, hi) = finite
+        .clone()
+        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    let (lo, hi) = if lo > hi {
+        (0.0, 1.0)
+    } else if hi - lo < 1e-9 {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (lo, hi)
+    };
+    let mut counts = vec![0u64; bins];
+    for x in finite {
+        let i = (((x - lo) / (hi - lo)) * bins as f64) as usize;
+        counts[i.min(bins - 1)] += 1;
+    }
+    (lo, hi, counts)
+}
+
+/// A histogram of tick lateness (or any samples in µs) with its summary.
+pub fn histogram(title: &str, samples_us: &[f64], bins: usize, options: &PlotOptions) -> Picture {
+    let mut pic = Picture::new(options.width, options.height, Colour::rgb(255, 255, 255));
+    let (lo, hi, counts) = bin(samples_us, bins);
+    let top = counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+    let mut o = options.clone();
+    if o.x_label == PlotOptions::default().x_label {
+        o.x_label = "tick lateness (µs)".into();
+    }
+    if o.y_label.is_empty() {
+        o.y_label = "ticks".into();
+    }
+    let f = axes(&mut pic, title, (lo, hi), (0.0, top * 1.08), &o);
+    let n = counts.len();
+    let mut bars = Vec::new();
+    for (i, &c) in counts.iter().enumerate() {
+        if c == 0 {
+            continue;
+        }
+        let a = f.px(lo + (hi - lo) * i as f64 / n as f64, c as f64);
+        let b = f.px(lo + (hi - lo) * (i + 1) as f64 / n as f64, 0.0);
+        let w = (b.x - a.x - 1.0).max(1.0);
+        bars.push(Item::fill(
+            Path::rect(a.x, a.y, w, b.y - a.y),
+            SERIES_COLOURS[0],
+        ));
+    }
+    pic.push(Item::Clipped {
+        clip: Path::rect(f.x0, f.y0, f.x1 - f.x0, f.y1 - f.y0),
+        items: bars,
+    });
+    let size = (o.height as f32 / 30.0).clamp(9.0, 14.0);
+    let note = match summary(samples_us) {
+        Some(s) => format!(
+            "n = {}   median {:.1} µs   p99 {:.1} µs   max {:.1} µs",
+            s.count, s.median, s.p99, s.max
+        ),
+        None => "no samples".into(),
+    };
+    pic.push(text::label(
+        &note,
+        f.x1 - 8.0,
+        f.y0 + size * 1.5,
+        size,
+        Align::Right,
+        INK,
+    ));
+    pic
+}
+
+/// [`histogram`] as PNG bytes.
+pub fn histogram_png(
+    title: &str,
+    samples_us: &[f64],
+    bins: usize,
+    options: &PlotOptions,
+) -> Result<Vec<u8>, RenderError> {
+    histogram(title, samples_us, bins, options).to_png()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_round_numbers_inside_the_range() {
+        let (t, step) = nice_ticks(0.0, 10.0, 5);
+        assert_eq!(step, 2.0);
+        assert_eq!(t, vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
+        let (t, step) = nice_ticks(-0.13, 0.42, 5);
+        assert_eq!(step, 0.2);
+        assert_eq!(t.len(), 3); // -0.0, 0.2, 0.4
+        assert_eq!(tick_label(t[0], step), "0.0");
+        assert_eq!(tick_label(0.4, step), "0.4");
+    }
+
+    #[test]
+    fn summary_by_hand() {
+        let v: Vec<f64> = (1..=100).map(|i| i as f64).collect();
+        let s = summary(&v).unwrap();
+        assert_eq!((s.count, s.median, s.p99, s.max), (100, 50.0, 99.0, 100.0));
+        assert!(summary(&[f64::NAN]).is_none());
+    }
+
+    #[test]
+    fn bins_count_every_finite_sample_once() {
+        let (lo, hi, c) = bin(&[0.0, 1.0, 2.0, 3.0, 4.0, f64::NAN], 4);
+        assert_eq!((lo, hi), (0.0, 4.0));
+        assert_eq!(c, vec![1, 1, 1, 2]); // the maximum falls in the last bin
+    }
+
+    #[test]
+    fn plots_render_even_without_data() {
+        let o = PlotOptions::default().size(300, 200);
+        assert!(time_series_png("empty", &[], None, &o).is_ok());
+        assert!(histogram_png("empty", &[], 20, &o).is_ok());
+        let pts = [(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0)];
+        let s = [Series::line("a", &pts, SERIES_COLOURS[0])];
+        assert!(time_series_png("gap", &s, Some((0.0, 4.0)), &o).is_ok());
+    }
+}
