@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 mod inspect;
 mod pending;
+mod render;
 
 /// An error on its way to the user: already worded, printed once by `main`.
 pub struct Failure(pub String);
@@ -177,7 +178,19 @@ pub fn run(command: Command) -> CliResult {
         Command::Demo { .. } => pending::not_landed("demo", 7),
         Command::Synth { .. } => pending::not_landed("synth", 6),
         Command::Play { .. } => pending::not_landed("play", 4),
-        Command::Render { .. } => pending::not_landed("render", 7),
+        Command::Render {
+            input,
+            output,
+            sheet,
+            paper_figures,
+            frame,
+        } => render::run(render::Args {
+            input: &input,
+            output: &output,
+            sheet,
+            paper_figures,
+            frame,
+        }),
         Command::Check { .. } => pending::not_landed("check", 4),
         Command::Ports => pending::not_landed("ports", 5),
         Command::Scan { .. } => pending::not_landed("scan", 5),

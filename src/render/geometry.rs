@@ -449,6 +449,15 @@ const LIP_PAIRS: [(usize, usize); 10] = [
     (13, 60),
 ];
 
+/// Largest linear FAP value drawn, FAPU (values beyond are drawn at this).
+pub const MAX_LINEAR: f64 = 6000.0;
+/// Largest angle drawn, 1e-5 rad (π/2).
+pub const MAX_ANGLE: f64 = 157_080.0;
+
+fn is_angle(n: usize) -> bool {
+    fap::by_number(n as u8).and_then(|i| i.unit) == Some(Fapu::Au)
+}
+
 /// How far an unset lip midpoint (F8–F11, F55–F58) follows its lip's middle.
 pub const MIDPOINT_FOLLOW: f64 = 0.8;
 
@@ -458,7 +467,11 @@ fn effective_values(values: &impl FapValues) -> ([f64; FAP_SLOTS], Mask) {
     let mut known = Mask::EMPTY;
     for (n, slot) in v.iter_mut().enumerate().skip(3) {
         if let Some(x) = values.fap(n) {
-            *slot = x as f64;
+            // Beyond these a face is no longer drawable (points fly off the
+            // picture); they are 3× the largest magnitudes any library uses
+            // (reference/mpeg4.md §4), so real expressions are never clipped.
+            let limit = if is_angle(n) { MAX_ANGLE } else { MAX_LINEAR };
+            *slot = (x as f64).clamp(-limit, limit);
             known.set(n, true);
         }
     }

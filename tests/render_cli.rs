@@ -1,0 +1,205 @@
+//! `animatron render` end to end: .fap files in, PNG/SVG/GIF out, and the
+//! errors a user meets (one line, non-zero exit, no panic).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use animatron::mpeg4::file::fap_to_string;
+use animatron::mpeg4::frame::{FapFrame, FapSequence};
+
+fn dir(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("animatron-render-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn animatron(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_animatron"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A 2 s surprise at 25 fps: the jaw opens over the first second, then holds.
+fn write_surprise(dir: &Path) -> PathBuf {
+    let mut seq = FapSequence::new("surprise", 25.0);
+    for i in 0..50u32 {
+        let mut f = FapFrame::new(i);
+        if i <= 25 {
+            let k = i as i32;
+            f.set(3, 24 * k);
+            f.set(5, -20 * k);
+            f.set(31, 10 * k);
+            f.set(32, 10 * k);
+        }
+        seq.frames.push(f);
+    }
+    let path = dir.join("surprise.fap");
+    std::fs::write(&path, fap_to_string(&seq)).unwrap();
+    path
+}
+
+fn write_one(dir: &Path, name: &str, values: &[(usize, i32)]) -> PathBuf {
+    let mut seq = FapSequence::new(name, 25.0);
+    let mut f = FapFrame::new(0);
+    for &(n, v) in values {
+        f.set(n, v);
+    }
+    seq.frames.push(f);
+    let path = dir.join(format!("{name}.fap"));
+    std::fs::write(&path, fap_to_string(&seq)).unwrap();
+    path
+}
+
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+    let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+#[test]
+fn one_frame_to_png_and_svg() {
+    let d = dir("frame");
+    let fap = write_surprise(&d);
+    let png = d.join("face.png");
+    let out = animatron(&["render", s(&fap), "-o", s(&png), "--frame", "10"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (320, 400));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("frame 10"));
+
+    let svg = d.join("face.svg");
+    let out = animatron(&["render", s(&fap), "-o", s(&svg)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg ") && text.trim_end().ends_with("</svg>"));
+    assert!(text.contains(r#"width="320" height="400""#));
+}
+
+#[test]
+fn a_whole_file_to_gif_at_its_frame_rate() {
+    let d = dir("gif");
+    let fap = write_surprise(&d);
+    let gif = d.join("face.gif");
+    let out = animatron(&["render", s(&fap), "-o", s(&gif)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&gif).unwrap();
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::Indexed);
+    let mut r = opts.read_info(bytes.as_slice()).unwrap();
+    assert_eq!((r.width(), r.height()), (320, 400));
+    let (mut frames, mut cs) = (0, 0u32);
+    while let Some(f) = r.read_next_frame().unwrap() {
+        frames += 1;
+        cs += f.delay as u32;
+    }
+    // 50 frames at 25 fps = 200 cs; frames 26..49 hold frame 25's face, so
+    // 26 distinct pictures, the last shown for 25 frame periods.
+    assert_eq!(cs, 200);
+    assert_eq!(frames, 26);
+}
+
+#[test]
+fn a_labelled_sheet_of_several_files() {
+    let d = dir("sheet");
+    let a = write_one(&d, "anger", &[(31, -150), (32, -150), (37, 100), (38, 100)]);
+    let j = write_one(&d, "joy", &[(12, 250), (13, 250), (59, 250), (60, 250)]);
+    let n = write_one(&d, "neutral", &[]);
+    let out_path = d.join("sheet.png");
+    let out = animatron(&["render", s(&a), s(&j), s(&n), "--sheet", "-o", s(&out_path)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h) = png_size(&std::fs::read(&out_path).unwrap());
+    // Three cells of 200 px in one row, gaps of 12: 12 + 3 × 212 = 648.
+    assert_eq!(w, 648);
+    assert!(h > 250 && h < 320, "{h}");
+}
+
+#[test]
+fn mistakes_get_one_line_and_a_failure_status() {
+    let d = dir("errors");
+    let fap = write_surprise(&d);
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "render".into(),
+                s(&fap).into(),
+                "-o".into(),
+                s(&d.join("x.jpg")).into(),
+            ],
+            ".png, .svg or .gif",
+        ),
+        (
+            vec![
+                "render".into(),
+                s(&d.join("missing.fap")).into(),
+                "-o".into(),
+                s(&d.join("x.png")).into(),
+            ],
+            "missing.fap",
+        ),
+        (
+            vec![
+                "render".into(),
+                s(&fap).into(),
+                "-o".into(),
+                s(&d.join("x.png")).into(),
+                "--frame".into(),
+                "99".into(),
+            ],
+            "from 0 to 49",
+        ),
+        (
+            vec![
+                "render".into(),
+                s(&fap).into(),
+                s(&fap).into(),
+                "-o".into(),
+                s(&d.join("x.png")).into(),
+            ],
+            "--sheet",
+        ),
+        (
+            vec![
+                "render".into(),
+                "--paper-figures".into(),
+                "-o".into(),
+                s(&d.join("f.png")).into(),
+            ],
+            "synthesis",
+        ),
+    ];
+    for (args, expect) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let out = animatron(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(err.contains(expect), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+    let bad = d.join("bad.fap");
+    std::fs::write(&bad, "2.1 bad 25 1\n1 0 0\n").unwrap();
+    let out = animatron(&["render", s(&bad), "-o", s(&d.join("x.png"))]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.fap:"));
+}
