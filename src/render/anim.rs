@@ -42,6 +42,8 @@ pub struct GifWriter<W: Write> {
     /// Centiseconds already given to written or pending frames.
     emitted_cs: u64,
     pending: Option<(Vec<u8>, u64)>,
+    /// The picture on screen after the frames written so far.
+    shown: Option<Vec<u8>>,
     written: usize,
 }
 
@@ -83,6 +85,7 @@ impl<W: Write> GifWriter<W> {
             elapsed: 0.0,
             emitted_cs: 0,
             pending: None,
+            shown: None,
             written: 0,
         })
     }
@@ -141,21 +144,51 @@ impl<W: Write> GifWriter<W> {
     }
 
     fn flush(&mut self) -> Result<(), RenderError> {
-        if let Some((indices, delay)) = self.pending.take() {
-            // A delay longer than GIF's 655 s field is split over repeats.
-            let mut left = delay;
-            while left > 0 {
-                let d = left.min(u16::MAX as u64);
-                let mut frame =
-                    gif::Frame::from_indexed_pixels(self.width, self.height, indices.clone(), None);
-                frame.delay = d as u16;
-                self.encoder
-                    .write_frame(&frame)
-                    .map_err(|e| RenderError::Gif(e.to_string()))?;
-                self.written += 1;
-                left -= d;
-            }
+        let Some((indices, delay)) = self.pending.take() else {
+            return Ok(());
+        };
+        // Only the rectangle that changed since the picture on screen is
+        // written; the rest stays (disposal "keep"). A face whose head holds
+        // still changes in its middle only.
+        let (w, h) = (self.width as usize, self.height as usize);
+        let (x0, y0, x1, y1) = match &self.shown {
+            None => (0, 0, w, h),
+            Some(prev) => changed_box(prev, &indices, w, h).unwrap_or((0, 0, 1, 1)),
+        };
+        let mut buffer = Vec::with_capacity((x1 - x0) * (y1 - y0));
+        for row in y0..y1 {
+            buffer.extend_from_slice(&indices[row * w + x0..row * w + x1]);
         }
+        // A delay longer than GIF's 655 s field is split over repeats.
+        let mut left = delay;
+        let mut first = true;
+        while left > 0 {
+            let d = left.min(u16::MAX as u64);
+            let mut frame = if first {
+                gif::Frame::from_indexed_pixels(
+                    (x1 - x0) as u16,
+                    (y1 - y0) as u16,
+                    buffer.clone(),
+                    None,
+                )
+            } else {
+                // Repeats change nothing: one pixel, the same colour.
+                gif::Frame::from_indexed_pixels(1, 1, vec![indices[0]], None)
+            };
+            if first {
+                frame.left = x0 as u16;
+                frame.top = y0 as u16;
+            }
+            frame.delay = d as u16;
+            frame.dispose = gif::DisposalMethod::Keep;
+            self.encoder
+                .write_frame(&frame)
+                .map_err(|e| RenderError::Gif(e.to_string()))?;
+            self.written += 1;
+            left -= d;
+            first = false;
+        }
+        self.shown = Some(indices);
         Ok(())
     }
 
@@ -168,6 +201,18 @@ impl<W: Write> GifWriter<W> {
             .map_err(|e| RenderError::Gif(e.to_string()))?;
         Ok((self.written, cs as f64 / 100.0))
     }
+}
+
+/// The smallest box (x0, y0, x1, y1), ends exclusive, holding every pixel
+/// that differs between two frames; `None` when they are equal.
+fn changed_box(a: &[u8], b: &[u8], w: usize, h: usize) -> Option<(usize, usize, usize, usize)> {
+    let row_differs = |y: usize| a[y * w..(y + 1) * w] != b[y * w..(y + 1) * w];
+    let y0 = (0..h).find(|&y| row_differs(y))?;
+    let y1 = (0..h).rev().find(|&y| row_differs(y))? + 1;
+    let col_differs = |x: usize| (y0..y1).any(|y| a[y * w + x] != b[y * w + x]);
+    let x0 = (0..w).find(|&x| col_differs(x))?;
+    let x1 = (0..w).rev().find(|&x| col_differs(x))? + 1;
+    Some((x0, y0, x1, y1))
 }
 
 /// How long each frame of a sequence shows: until the next frame's number,
@@ -283,6 +328,50 @@ mod tests {
         let stats = write_gif(&s, &small(), &mut out).unwrap();
         assert_eq!(stats.gif_frames, 1);
         assert_eq!(stats.seconds, 1.0);
+    }
+
+    #[test]
+    fn changed_box_bounds_the_differences() {
+        let a = vec![0u8; 12]; // 4 × 3
+        let mut b = a.clone();
+        assert_eq!(changed_box(&a, &b, 4, 3), None);
+        b[4 + 1] = 1; // (1, 1)
+        b[2 * 4 + 2] = 1; // (2, 2)
+        assert_eq!(changed_box(&a, &b, 4, 3), Some((1, 1, 3, 3)));
+    }
+
+    #[test]
+    fn partial_frames_rebuild_every_picture() {
+        // Decoding the GIF (frames composed as a viewer does) gives back the
+        // pictures that went in, through the palette.
+        let values: Vec<i32> = vec![0, 300, 600, 300];
+        let o = small();
+        let mut out = Vec::new();
+        write_gif(&seq(25.0, &values), &o, &mut out).unwrap();
+        let mut dec = gif::DecodeOptions::new();
+        dec.set_color_output(gif::ColorOutput::RGBA);
+        let mut r = dec.read_info(out.as_slice()).unwrap();
+        let mut screen = vec![0u8; 40 * 50 * 4];
+        for &v in &values {
+            let f = r.read_next_frame().unwrap().unwrap().clone();
+            for y in 0..f.height as usize {
+                for x in 0..f.width as usize {
+                    let (sx, sy) = (x + f.left as usize, y + f.top as usize);
+                    let src = &f.buffer[(y * f.width as usize + x) * 4..][..4];
+                    screen[(sy * 40 + sx) * 4..][..4].copy_from_slice(src);
+                }
+            }
+            let mut frame = FapFrame::new(0);
+            frame.set(3, v);
+            let want = face_picture(&frame, &o).to_pixmap().unwrap();
+            let diff: u64 = screen
+                .iter()
+                .zip(want.data())
+                .map(|(a, b)| (*a as i32 - *b as i32).unsigned_abs() as u64)
+                .sum();
+            // Palette error only: a few levels per channel on average.
+            assert!((diff as f64 / screen.len() as f64) < 4.0, "{v}");
+        }
     }
 
     #[test]
