@@ -188,11 +188,67 @@ pub fn paper_figures<S: FapValues, E>(
 ) -> Result<Picture, E> {
     let mut faces = Vec::with_capacity(PAPER_PANELS.len());
     for p in &PAPER_PANELS {
-        faces.push((format!("{} — Fig. {}", p.label, p.figure), frame_for(p)?));
+        faces.push((format!("{}  {}", p.figure, p.label), frame_for(p)?));
     }
     let mut opts = options.clone();
     if opts.title.is_none() {
         opts.title = Some("Expressive avatars in MPEG-4: Figures 1–4".to_string());
     }
     Ok(sheet(&faces, 3, &opts))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpeg4::frame::{FAP_SLOTS, FapFrame, Held};
+
+    #[test]
+    fn sheet_size_follows_columns_and_rows() {
+        let faces: Vec<(&str, FapFrame)> = (0..5).map(|_| ("x", FapFrame::new(0))).collect();
+        let o = SheetOptions::default();
+        let pic = sheet(&faces, 3, &o);
+        // 3 columns of 200 px with 12 px gaps; 2 rows of 250 px plus labels.
+        assert_eq!(pic.width, 12 + 3 * 212);
+        let label_h = (label_size(200) * 1.6).ceil() as u32;
+        assert_eq!(pic.height, 12 + 2 * (250 + label_h + 12));
+    }
+
+    #[test]
+    fn side_by_side_takes_a_frame_and_a_held_state() {
+        let mut asked = FapFrame::new(0);
+        asked.set(3, 400);
+        let mut shown = Held::<FAP_SLOTS>::default();
+        shown.apply(&asked);
+        let pic = side_by_side(
+            ("asked", &asked),
+            ("shown", &shown),
+            &SheetOptions::default(),
+        );
+        assert_eq!(pic.width, 12 + 2 * 212);
+        assert!(pic.to_png().is_ok());
+    }
+
+    #[test]
+    fn paper_figures_ask_for_every_panel_in_order_and_stop_at_an_error() {
+        let mut asked = Vec::new();
+        let pic = paper_figures(
+            |p| {
+                asked.push(p.label);
+                Ok::<_, String>(FapFrame::new(0))
+            },
+            &SheetOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(asked.len(), 12);
+        assert_eq!(asked[0], "anger, profile 1");
+        assert_eq!(asked[5], "terrified");
+        assert_eq!(asked[11], "disgust");
+        assert_eq!(pic.width, 12 + 3 * 212);
+        let err = paper_figures::<FapFrame, _>(
+            |p| Err(format!("no profile for {}", p.emotion)),
+            &SheetOptions::default(),
+        )
+        .unwrap_err();
+        assert_eq!(err, "no profile for anger");
+    }
 }
