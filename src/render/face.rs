@@ -515,26 +515,39 @@ pub fn draw(g: &FaceGeometry, at: Placement, pal: &Palette) -> Vec<Item> {
             path.close();
             path
         };
-        let tongue_c = p.p(fp(6, 2));
-        let tongue_tip = p.p(fp(6, 1));
+        // The tongue: its tip (6.1) tops a front ellipse, its body (6.2) a
+        // wider one behind; at rest both sit below the lower teeth's edge.
+        let (tongue_tip, tongue_body) = (p.p(fp(6, 1)), p.p(fp(6, 2)));
+        let ry = 0.35 * mns;
+        let tip_c = p.local(tongue_tip, 0.0, -ry);
         let tongue = Path::ellipse(
-            p.px(Point::new(
-                (tongue_c.x + tongue_tip.x) / 2.0,
-                (tongue_c.y + tongue_tip.y) / 2.0 - 0.1 * mns,
-            )),
-            p.at.len(0.28 * mw),
-            p.at.len(0.3 * mns),
+            p.px(tip_c),
+            p.at.len(0.24 * mw),
+            p.at.len(ry),
+            -g.roll as f32,
+        );
+        let body = Path::ellipse(
+            p.px(p.local(tongue_body, 0.0, -ry)),
+            p.at.len(0.34 * mw),
+            p.at.len(ry),
             -g.roll as f32,
         );
         let mut inside = vec![
             Item::fill(cavity_path.clone(), pal.mouth),
-            Item::fill(tongue, pal.tongue),
+            Item::fill(body, pal.tongue.mix(pal.mouth, 0.25)),
             Item::fill(tooth_band(upper_edge, 1.0, 0.42 * mns), pal.teeth),
             Item::fill(
                 tooth_band(lower_edge, -1.0, 0.28 * mns),
                 pal.teeth.mix(pal.mouth, 0.2),
             ),
         ];
+        // A tongue thrust forward lies over the lower teeth; otherwise behind.
+        let at = if c.tongue_out > 0.05 * mw {
+            inside.len()
+        } else {
+            2
+        };
+        inside.insert(at, Item::fill(tongue, pal.tongue));
         // Gaps between the upper incisors.
         for k in [-1.0, 0.0, 1.0] {
             let a = p.local(upper_edge, k * 0.12 * mw, 0.02 * mns);

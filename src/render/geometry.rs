@@ -159,6 +159,8 @@ pub struct Cues {
     pub corner_raise: [f64; 2],
     /// Nose wrinkle: raise of the nose tip plus wing stretch.
     pub nose_wrinkle: f64,
+    /// How far the tongue tip is thrust forward (F45), past the teeth when > 0.
+    pub tongue_out: f64,
 }
 
 /// The deformed face: every feature point and the contours drawn from them.
@@ -375,7 +377,7 @@ fn neutral_points(l: &Layout) -> Build {
             0.0,
         ),
         // Cheeks: 5.1/5.2 on the outline (puff), 5.3/5.4 on the cheekbone (lift).
-        (fp(5, 1), fp(5, 2), 0.96 * l.w, -0.8 * ens, 0.0),
+        (fp(5, 1), fp(5, 2), 0.95 * l.w, -(ens + 0.3 * mns), 0.0),
         (fp(5, 3), fp(5, 4), 0.62 * es, -0.55 * ens, 0.0),
         // Inner lips.
         (fp(2, 4), fp(2, 5), 0.45 * mw, my, 0.08 * ens),
@@ -413,7 +415,8 @@ fn neutral_points(l: &Layout) -> Build {
         (fp(8, 1), my + 0.42 * mns, 0.14 * ens),
         (fp(8, 2), my - 0.5 * mns, 0.14 * ens),
         (fp(9, 3), -ens, 0.35 * ens),
-        (fp(6, 1), my - 0.25 * mns, 0.0),
+        // Neutral: the tongue tip touches the boundary between the teeth.
+        (fp(6, 1), my - 0.04 * mns, 0.0),
         (fp(6, 2), my - 0.45 * mns, -0.1 * ens),
     ];
     for &(p, y, dz) in mid {
@@ -653,7 +656,7 @@ fn build(values: &impl FapValues, d: &FaceDistances) -> FaceGeometry {
         p3(0.0, l.mouth_y + 0.04 * l.mns, l.z(0.0)),
         p3(jaw.0, l.mouth_y - 0.04 * l.mns + jaw.1, l.z(0.0)),
     ];
-    let outline = outline_points(&l, &b);
+    let outline = outline_points(&l, &b, &neutral);
     let hair = hair_points(&l);
     let ears = [
         ear_points(&l, &b, &neutral, 1.0),
@@ -746,6 +749,7 @@ fn build(values: &impl FapValues, d: &FaceDistances) -> FaceGeometry {
                 * ((x_of(&b, fp(9, 1)) - x_of(&neutral, fp(9, 1)))
                     + (x_of(&neutral, fp(9, 2)) - x_of(&b, fp(9, 2))))
                 .max(0.0),
+        tongue_out: d.to_physical(Fapu::Mw, v[45]),
     };
 
     let neck_w = 0.42 * l.w;
@@ -791,7 +795,7 @@ fn lid(inner: P3, mid: P3, outer: P3, k: f64) -> Vec<P3> {
 }
 
 /// The head contour: top, temples, cheeks (5.1/5.2), jaw corners, chin.
-fn outline_points(l: &Layout, b: &Build) -> Vec<P3> {
+fn outline_points(l: &Layout, b: &Build, neutral: &Build) -> Vec<P3> {
     let (w, top) = (l.w, l.top_y);
     let side = |s: f64| -> Vec<P3> {
         vec![
@@ -805,17 +809,28 @@ fn outline_points(l: &Layout, b: &Build) -> Vec<P3> {
         let q = b.get(p);
         p3(q.x, q.y, z)
     };
+    // A puffed cheek (5.1/5.2) swells the contour above and below it too,
+    // so the cheek rounds out instead of making a corner.
+    let puff = |p: FeaturePoint| b.get(p).x - neutral.get(p).x;
+    let (puff_l, puff_r) = (puff(fp(5, 1)), puff(fp(5, 2)));
     let chin_z = 0.5 * w;
+    let swell = |mut q: P3, dx: f64| {
+        q.x += 0.45 * dx;
+        q
+    };
     let mut v = vec![p3(0.0, top, 0.0)];
-    v.extend(side(1.0));
+    let mut left = side(1.0);
+    left[3] = swell(left[3], puff_l);
+    v.extend(left);
     v.push(at(fp(5, 1), 0.1 * w));
-    v.push(at(fp(2, 13), 0.0));
+    v.push(swell(at(fp(2, 13), 0.0), puff_l));
     v.push(at(fp(2, 11), 0.8 * chin_z));
     v.push(at(fp(2, 1), chin_z));
     v.push(at(fp(2, 12), 0.8 * chin_z));
-    v.push(at(fp(2, 14), 0.0));
+    v.push(swell(at(fp(2, 14), 0.0), puff_r));
     v.push(at(fp(5, 2), 0.1 * w));
     let mut right = side(-1.0);
+    right[3] = swell(right[3], puff_r);
     right.reverse();
     v.extend(right);
     v
