@@ -150,3 +150,21 @@ fn extreme_values_give_a_finite_face() {
     let png = animatron::render::face_png(&f, &animatron::render::FaceOptions::default()).unwrap();
     assert!(png.starts_with(b"\x89PNG"));
 }
+
+#[test]
+fn nonsense_distances_do_not_panic() {
+    // A rig is validated before it gets here (FaceDistances::validate), but a
+    // zero or NaN distance must still not bring the program down.
+    for bad in [0.0, -5.0, f64::NAN, 1e300] {
+        let d = FaceDistances {
+            es0: bad,
+            mns0: bad,
+            ..FaceDistances::default()
+        };
+        let o = animatron::render::FaceOptions::default()
+            .with_size(80, 100)
+            .with_distances(d);
+        let _ = animatron::render::face_png(&surprise(), &o);
+        let _ = animatron::render::face_svg(&surprise(), &o);
+    }
+}
