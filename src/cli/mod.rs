@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-mod inspect;
+pub mod inspect;
 mod pending;
 
 /// An error on its way to the user: already worded, printed once by `main`.

@@ -243,6 +243,18 @@ fn parse_int(tok: &[u8]) -> Option<i64> {
     any.then_some(if neg { -v } else { v })
 }
 
+/// `68 or 69`, `186, 295 or 296`.
+fn or_list(counts: &[usize]) -> String {
+    match counts {
+        [] => String::new(),
+        [one] => one.to_string(),
+        [init @ .., last] => {
+            let init: Vec<String> = init.iter().map(|c| c.to_string()).collect();
+            format!("{} or {last}", init.join(", "))
+        }
+    }
+}
+
 fn show(tok: &[u8]) -> String {
     String::from_utf8_lossy(tok).into_owned()
 }
@@ -265,10 +277,16 @@ pub fn parse<const N: usize>(text: &str, file: &str, kind: Kind) -> Result<Parse
         number: 0,
     };
     let Some((hline, header)) = lines.next() else {
+        let last = lines.number.max(1);
+        let found = if text.trim().is_empty() {
+            "an empty file"
+        } else {
+            "only comments and blank lines"
+        };
         return Err(err(
+            last,
             1,
-            1,
-            format!("expected a header `VERSION NAME FPS NFRAMES`, found an empty file"),
+            format!("expected a header `VERSION NAME FPS NFRAMES`, found {found}"),
         ));
     };
     let htoks: Vec<(usize, &[u8])> = tokens(header).collect();
@@ -368,11 +386,7 @@ pub fn parse<const N: usize>(text: &str, file: &str, kind: Kind) -> Result<Parse
             }
         }
         if !accepted.contains(&count) {
-            let want = accepted
-                .iter()
-                .map(|c| c.to_string())
-                .collect::<Vec<_>>()
-                .join(" or ");
+            let want = or_list(accepted);
             return Err(err(
                 mline,
                 last_end + 1,
@@ -442,11 +456,7 @@ pub fn parse<const N: usize>(text: &str, file: &str, kind: Kind) -> Result<Parse
         let Some(&(_, k1, k2)) = options.iter().find(|o| o.0 == found) else {
             let mut want: Vec<usize> = options.iter().map(|o| o.0).collect();
             want.sort_unstable();
-            let want = want
-                .iter()
-                .map(|c| c.to_string())
-                .collect::<Vec<_>>()
-                .join(" or ");
+            let want = or_list(&want);
             let col = if found > options[0].0 && options.iter().all(|o| o.0 < found) {
                 vals[options.iter().map(|o| o.0).max().unwrap_or(0)].0 + 1
             } else {

@@ -8,6 +8,7 @@ pub mod fapu;
 pub mod file;
 pub mod frame;
 pub mod names;
+pub mod summary;
 
 pub use fap::{Direction, FAP_COUNT, FapInfo};
 pub use fapu::{FaceDistances, Fapu};

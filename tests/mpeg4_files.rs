@@ -1,0 +1,300 @@
+//! The .fap/.bap reader accepts what real players write and rejects the rest
+//! with a message naming file:line:column and what was expected.
+
+use animatron::mpeg4::file::{bap_to_string, fap_to_string, parse_bap, parse_fap};
+use animatron::mpeg4::{BapFrame, BapSequence, FapFrame, FapSequence, Tokens};
+use proptest::prelude::*;
+
+/// A mask line with ones at `on`, `count` tokens.
+fn mask(on: &[usize], count: usize) -> String {
+    (1..=count)
+        .map(|i| if on.contains(&i) { "1" } else { "0" })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[test]
+fn greta_file_name_with_spaces_69_masks_single_token_fap1() {
+    let text = format!(
+        "2.1 bin/faps/AU Interpolation_1111.fap 25 1\n{} \n0 500 -10 -20 \n",
+        mask(&[1, 19, 20], 69)
+    );
+    let p = parse_fap(&text, "g.fap").unwrap();
+    assert_eq!(p.sequence.name, "bin/faps/AU Interpolation_1111.fap");
+    assert_eq!(p.mask_tokens, 69);
+    assert_eq!(p.sequence.fps, 25.0);
+    let f = &p.sequence.frames[0];
+    assert_eq!(f.get(1), Some(500));
+    assert_eq!(f.viseme.as_slice(), &[500]);
+    assert_eq!((f.get(19), f.get(20)), (Some(-10), Some(-20)));
+    assert!(p.warnings.is_empty());
+}
+
+#[test]
+fn tolerant_cases() {
+    // (what real files do, text, check)
+    type Check = fn(&animatron::mpeg4::file::Parsed<69>);
+    let cases: Vec<(&str, String, Check)> = vec![
+        (
+            "standard FAP 1 and FAP 2 tuples (4 and 6 tokens)",
+            format!(
+                "2.1 x 25 1\n{}\n0 1 10 32 0 3 50 0 0 1 0 120\n",
+                mask(&[1, 2, 3], 68)
+            ),
+            |p| {
+                let f = &p.sequence.frames[0];
+                assert_eq!(f.viseme.as_slice(), &[1, 10, 32, 0]);
+                assert_eq!(f.expression.as_slice(), &[3, 50, 0, 0, 1, 0]);
+                assert_eq!(f.get(3), Some(120));
+            },
+        ),
+        (
+            "Greta single tokens for both FAP 1 and FAP 2",
+            format!("2.1 x 25 1\n{}\n0 7 9 120\n", mask(&[1, 2, 3], 69)),
+            |p| {
+                let f = &p.sequence.frames[0];
+                assert_eq!(
+                    (f.viseme.as_slice(), f.expression.as_slice()),
+                    (&[7][..], &[9][..])
+                );
+                assert_eq!(f.get(3), Some(120));
+            },
+        ),
+        (
+            "CRLF, comments, blank lines, trailing spaces",
+            format!(
+                "# exported\r\n\r\n2.1 x 25 2   \r\n{} \r\n0 5 \r\n# between\r\n   \r\n{}\r\n1 6\r\n",
+                mask(&[3], 68),
+                mask(&[3], 68)
+            ),
+            |p| {
+                assert_eq!(p.sequence.frames.len(), 2);
+                assert_eq!(p.sequence.frames[1].get(3), Some(6));
+                assert!(p.warnings.is_empty());
+            },
+        ),
+        (
+            "tabs between tokens and a fractional fps",
+            format!(
+                "2.1\tx\t29.97\t1\n{}\n0\t-4\n",
+                mask(&[5], 68).replace(' ', "\t")
+            ),
+            |p| {
+                assert_eq!(p.sequence.fps, 29.97);
+                assert_eq!(p.sequence.frames[0].get(5), Some(-4));
+            },
+        ),
+        (
+            "header frame count disagrees with the body: a warning",
+            format!("2.1 x 25 7\n{}\n0 5\n", mask(&[3], 68)),
+            |p| {
+                assert_eq!(p.sequence.frames.len(), 1);
+                assert_eq!(p.header_frames, 7);
+                assert_eq!(p.warnings.len(), 1);
+                let w = p.warnings[0].to_string();
+                assert_eq!(
+                    w,
+                    "t.fap:1:10: warning: the header says 7 frames but the file holds 1; using the 1 found"
+                );
+            },
+        ),
+        (
+            "an integer written with a zero fraction",
+            format!("2.1 x 25 1\n{}\n0 12.0\n", mask(&[3], 68)),
+            |p| assert_eq!(p.sequence.frames[0].get(3), Some(12)),
+        ),
+        (
+            "a set 69th flag consumes its value, which is ignored",
+            format!("2.1 x 25 1\n{}\n0 12 99\n", mask(&[3, 69], 69)),
+            |p| {
+                assert_eq!(p.sequence.frames[0].get(3), Some(12));
+                assert_eq!(p.sequence.frames[0].iter().count(), 1);
+            },
+        ),
+        (
+            "a header with no name",
+            format!("2.0 25 1\n{}\n0 3\n", mask(&[3], 68)),
+            |p| assert_eq!(p.sequence.name, ""),
+        ),
+        (
+            "the mask may change from frame to frame",
+            format!(
+                "2.1 x 25 2\n{}\n0 1 2\n{}\n1 3\n",
+                mask(&[3, 4], 68),
+                mask(&[4], 68)
+            ),
+            |p| {
+                let f = &p.sequence.frames;
+                assert_eq!((f[1].get(3), f[1].get(4)), (None, Some(3)));
+                let held: Vec<_> = p.sequence.held().collect();
+                assert_eq!(held[1].get(3), Some(1));
+            },
+        ),
+    ];
+    for (what, text, check) in cases {
+        let p = parse_fap(&text, "t.fap").unwrap_or_else(|e| panic!("{what}: {e}"));
+        check(&p);
+    }
+}
+
+#[test]
+fn bap_mask_counts_186_295_296() {
+    for count in [186, 295, 296] {
+        let text = format!("3.1 nod 25 1\n{}\n0 100 -200\n", mask(&[48, 50], count));
+        let p = parse_bap(&text, "n.bap").unwrap();
+        assert_eq!(p.mask_tokens, count);
+        assert_eq!(p.sequence.frames[0].get(48), Some(100));
+        assert_eq!(p.sequence.frames[0].get(50), Some(-200));
+    }
+}
+
+#[test]
+fn malformed_cases() {
+    let m3 = mask(&[3], 68);
+    let m14 = mask(&(3..=16).collect::<Vec<_>>(), 68);
+    // (text, the whole message expected)
+    let cases: Vec<(String, String)> = vec![
+        ("".into(), "t.fap:1:1: expected a header `VERSION NAME FPS NFRAMES`, found an empty file".into()),
+        (
+            "# nothing\n\n".into(),
+            "t.fap:2:1: expected a header `VERSION NAME FPS NFRAMES`, found only comments and blank lines".into(),
+        ),
+        ("2.1 25\n".into(), "t.fap:1:7: expected a header `VERSION NAME FPS NFRAMES`, found 2 tokens".into()),
+        (
+            "abc x 25 1\n".into(),
+            "t.fap:1:1: expected a version number such as `2.1` at the start of the header, found `abc`".into(),
+        ),
+        (
+            "2.1 x fast 1\n".into(),
+            "t.fap:1:7: expected the frame rate (a positive number) as the header's second-to-last token, found `fast`".into(),
+        ),
+        (
+            "2.1 x 0 1\n".into(),
+            "t.fap:1:7: expected the frame rate (a positive number) as the header's second-to-last token, found `0`".into(),
+        ),
+        (
+            "2.1 x 25 1.5\n".into(),
+            "t.fap:1:10: expected the frame count (a whole number) as the header's last token, found `1.5`".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{}\n0 5\n", m3.replacen('1', "2", 1)),
+            "t.fap:2:5: expected a mask value 0 or 1 for FAP 3, found `2`".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{}\n0 5\n", mask(&[3], 67)),
+            "t.fap:2:134: expected 68 or 69 mask values (0 or 1) on a mask line, found 67".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{m3}\n"),
+            "t.fap:3:1: expected a data line (frame number and values) after the mask on line 2, found the end of the file".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{m3}\n-1 5\n"),
+            "t.fap:3:1: expected a frame number (a whole number ≥ 0) at the start of the data line, found `-1`".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{m3}\n0 five\n"),
+            "t.fap:3:3: expected an integer value, found `five`".into(),
+        ),
+        (
+            format!("2.1 walk 25 1\n{m14}\n0 {}\n", vec!["10"; 13].join(" ")),
+            "t.fap:3:41: expected 14 values after the mask on line 2, found 13".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{m3}\n0 5 6 7\n"),
+            "t.fap:3:5: expected 1 values after the mask on line 2, found 3".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{m3}\n0 99999999999\n"),
+            "t.fap:3:3: expected a value that fits in 32 bits, found `99999999999`".into(),
+        ),
+        (
+            format!("2.1 x 25 1\n{}\n0 1 2 3\n", mask(&[1, 3], 68)),
+            "t.fap:3:8: expected 2 or 5 values after the mask on line 2, found 3".into(),
+        ),
+    ];
+    for (text, want) in cases {
+        let got = parse_fap(&text, "t.fap").expect_err(&want).to_string();
+        assert_eq!(got, want, "input:\n{text}");
+    }
+    let err = parse_bap(&format!("3.1 x 25 1\n{m3}\n0 5\n"), "b.bap").unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "b.bap:2:136: expected 186, 295 or 296 mask values (0 or 1) on a mask line, found 68"
+    );
+}
+
+fn fap_frame() -> impl Strategy<Value = FapFrame> {
+    (
+        proptest::collection::btree_map(3usize..=68, -100_000i32..100_000, 0..20),
+        proptest::option::of(proptest::collection::vec(-20i32..64, 4)),
+        proptest::option::of(proptest::collection::vec(-20i32..64, 6)),
+    )
+        .prop_map(|(low, vis, expr)| {
+            let mut f = FapFrame::new(0);
+            for (n, v) in low {
+                f.set(n, v);
+            }
+            if let Some(v) = vis {
+                f.set(1, v[0]);
+                f.viseme = Tokens::from_slice(&v);
+            }
+            if let Some(e) = expr {
+                f.set(2, e[0]);
+                f.expression = Tokens::from_slice(&e);
+            }
+            f
+        })
+}
+
+proptest! {
+    #[test]
+    fn fap_write_then_read_gives_the_same_frames(
+        name in "[A-Za-z0-9_.][A-Za-z0-9_. ]{0,18}[A-Za-z0-9_.]",
+        fps in prop_oneof![Just(25.0), Just(30.0), Just(12.5)],
+        frames in proptest::collection::vec(fap_frame(), 0..12),
+    ) {
+        let mut seq = FapSequence::new(name, fps);
+        for (i, mut f) in frames.into_iter().enumerate() {
+            f.number = i as u32;
+            seq.frames.push(f);
+        }
+        let text = fap_to_string(&seq);
+        let back = parse_fap(&text, "p.fap").unwrap();
+        prop_assert_eq!(&back.sequence, &seq);
+        prop_assert_eq!(back.mask_tokens, if seq.frames.is_empty() { 0 } else { 68 });
+        prop_assert!(back.warnings.is_empty());
+    }
+
+    #[test]
+    fn bap_write_then_read_gives_the_same_frames(
+        frames in proptest::collection::vec(
+            proptest::collection::btree_map(1usize..=296, any::<i32>(), 0..30), 0..6),
+    ) {
+        let mut seq = BapSequence::new("body", 25.0);
+        for (i, vals) in frames.into_iter().enumerate() {
+            let mut f = BapFrame::new(i as u32);
+            for (n, v) in vals {
+                f.set(n, v);
+            }
+            seq.frames.push(f);
+        }
+        let back = parse_bap(&bap_to_string(&seq), "p.bap").unwrap();
+        prop_assert_eq!(back.mask_tokens, if seq.frames.is_empty() { 0 } else { 296 });
+        prop_assert_eq!(back.sequence, seq);
+    }
+
+    #[test]
+    fn random_text_never_panics(text in "\\PC{0,400}") {
+        let _ = parse_fap(&text, "r.fap");
+        let _ = parse_bap(&text, "r.bap");
+    }
+
+    #[test]
+    fn random_tokens_never_panic(lines in proptest::collection::vec(
+        proptest::collection::vec(prop_oneof![Just("0".to_string()), Just("1".to_string()),
+            "-?[0-9]{1,12}", Just("#".to_string()), Just("2.1".to_string())], 0..80), 0..8)) {
+        let text: String = lines.iter().map(|l| l.join(" ") + "\n").collect();
+        let _ = parse_fap(&text, "r.fap");
+    }
+}
