@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::{CliResult, Failure};
-use crate::mpeg4::file::{self, Kind, Warning};
+use crate::mpeg4::file::{self, Kind, Parsed};
 use crate::mpeg4::summary::{self, ParamStats};
 
 pub fn run(path: &Path) -> CliResult {
@@ -21,71 +21,30 @@ pub fn describe(path: &Path) -> Result<String, Failure> {
             path.display()
         ))
     })?;
-    let mut out = String::new();
-    match kind {
-        Kind::Fap => {
-            let p = file::read_fap(path)?;
-            warn(&p.warnings);
-            header(
-                &mut out,
-                path,
-                "FAP",
-                &p.version,
-                p.mask_tokens,
-                &p.sequence.name,
-                p.sequence.fps,
-                p.sequence.frames.len(),
-                p.sequence.duration(),
-            );
-            table(&mut out, &summary::stats(&p.sequence), false);
-        }
-        Kind::Bap => {
-            let p = file::read_bap(path)?;
-            warn(&p.warnings);
-            header(
-                &mut out,
-                path,
-                "BAP",
-                &p.version,
-                p.mask_tokens,
-                &p.sequence.name,
-                p.sequence.fps,
-                p.sequence.frames.len(),
-                p.sequence.duration(),
-            );
-            table(&mut out, &summary::stats(&p.sequence), true);
-        }
-    }
-    Ok(out)
+    Ok(match kind {
+        Kind::Fap => report(path, "FAP", &file::read_fap(path)?, false),
+        Kind::Bap => report(path, "BAP", &file::read_bap(path)?, true),
+    })
 }
 
-fn warn(warnings: &[Warning]) {
-    for w in warnings {
+fn report<const N: usize>(path: &Path, kind: &str, p: &Parsed<N>, degrees: bool) -> String {
+    for w in &p.warnings {
         eprintln!("animatron: {w}");
     }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn header(
-    out: &mut String,
-    path: &Path,
-    kind: &str,
-    version: &str,
-    masks: usize,
-    name: &str,
-    fps: f64,
-    frames: usize,
-    duration: f64,
-) {
+    let seq = &p.sequence;
+    let mut out = String::new();
     let _ = writeln!(out, "file:     {}", path.display());
     let _ = writeln!(
         out,
-        "kind:     {kind} (version {version}, {masks} mask tokens)"
+        "kind:     {kind} (version {}, {} mask tokens)",
+        p.version, p.mask_tokens
     );
-    let _ = writeln!(out, "name:     {name}");
-    let _ = writeln!(out, "fps:      {fps}");
-    let _ = writeln!(out, "frames:   {frames}");
-    let _ = writeln!(out, "duration: {duration:.3} s");
+    let _ = writeln!(out, "name:     {}", seq.name);
+    let _ = writeln!(out, "fps:      {}", seq.fps);
+    let _ = writeln!(out, "frames:   {}", seq.frames.len());
+    let _ = writeln!(out, "duration: {:.3} s", seq.duration());
+    table(&mut out, &summary::stats(seq), degrees);
+    out
 }
 
 fn table(out: &mut String, stats: &[ParamStats], degrees: bool) {
