@@ -1,0 +1,226 @@
+//! Pololu Maestro commands, controller side: what the Maestro backend puts on
+//! the serial line, and how it reads the few replies the board gives.
+//!
+//! Facts from ../shared/reference/protocols.md §5 and
+//! animatronics-prior-art.md §9.1 (Pololu's user's guide, sections 5.c/5.e):
+//! targets in quarter-microseconds as two 7-bit bytes; speed in
+//! (0.25 µs)/(10 ms); acceleration in (0.25 µs)/(10 ms)/(80 ms), 0..=255; both
+//! scale with the servo period on Mini Maestros (the default 20 ms period is
+//! assumed here). The sim decodes these bytes with its own code.
+
+/// Command bytes of the compact protocol (MSB set).
+pub mod cmd {
+    pub const SET_TARGET: u8 = 0x84;
+    pub const SET_SPEED: u8 = 0x87;
+    pub const SET_ACCELERATION: u8 = 0x89;
+    pub const GET_POSITION: u8 = 0x90;
+    pub const GET_MOVING_STATE: u8 = 0x93;
+    pub const SET_MULTIPLE_TARGETS: u8 = 0x9F;
+    pub const GET_ERRORS: u8 = 0xA1;
+    pub const GO_HOME: u8 = 0xA2;
+}
+
+/// The Maestro boards and what they have.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Board {
+    Micro6,
+    Mini12,
+    Mini18,
+    Mini24,
+}
+
+impl Board {
+    pub fn channels(self) -> u8 {
+        match self {
+            Board::Micro6 => 6,
+            Board::Mini12 => 12,
+            Board::Mini18 => 18,
+            Board::Mini24 => 24,
+        }
+    }
+
+    /// Set Multiple Targets exists on the Mini boards only.
+    pub fn has_multiple_targets(self) -> bool {
+        self != Board::Micro6
+    }
+}
+
+/// Compact protocol (`0x84 ...`) or Pololu protocol with a device number
+/// (`0xAA dev 0x04 ...`), which lets several boards share a line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Framing {
+    Compact,
+    Pololu { device: u8 },
+}
+
+/// Appends commands to a buffer the caller owns, so a tick encodes without
+/// allocating (the buffer's capacity is reserved once at start).
+pub struct Encoder {
+    pub framing: Framing,
+}
+
+#[inline]
+fn lo7(v: u16) -> u8 {
+    (v & 0x7F) as u8
+}
+
+#[inline]
+fn hi7(v: u16) -> u8 {
+    ((v >> 7) & 0x7F) as u8
+}
+
+impl Encoder {
+    pub fn new(framing: Framing) -> Self {
+        Encoder { framing }
+    }
+
+    #[inline]
+    fn command(&self, out: &mut Vec<u8>, command: u8) {
+        match self.framing {
+            Framing::Compact => out.push(command),
+            Framing::Pololu { device } => {
+                out.extend_from_slice(&[0xAA, device & 0x7F, command & 0x7F])
+            }
+        }
+    }
+
+    /// Set Target: `target` in quarter-µs (6000 = 1500 µs); 0 stops the pulses.
+    pub fn set_target(&self, out: &mut Vec<u8>, channel: u8, target: u16) {
+        self.command(out, cmd::SET_TARGET);
+        out.extend_from_slice(&[channel & 0x7F, lo7(target), hi7(target)]);
+    }
+
+    /// Set Multiple Targets for consecutive channels from `first` (Mini only).
+    pub fn set_multiple_targets(&self, out: &mut Vec<u8>, first: u8, targets: &[u16]) {
+        self.command(out, cmd::SET_MULTIPLE_TARGETS);
+        out.extend_from_slice(&[targets.len() as u8 & 0x7F, first & 0x7F]);
+        for &t in targets {
+            out.extend_from_slice(&[lo7(t), hi7(t)]);
+        }
+    }
+
+    /// Set Speed in the board's unit, (0.25 µs)/(10 ms); 0 = unlimited.
+    pub fn set_speed(&self, out: &mut Vec<u8>, channel: u8, speed: u16) {
+        self.command(out, cmd::SET_SPEED);
+        out.extend_from_slice(&[channel & 0x7F, lo7(speed), hi7(speed)]);
+    }
+
+    /// Set Acceleration in the board's unit; 0 = unlimited, at most 255.
+    pub fn set_acceleration(&self, out: &mut Vec<u8>, channel: u8, accel: u16) {
+        self.command(out, cmd::SET_ACCELERATION);
+        let a = accel.min(255);
+        out.extend_from_slice(&[channel & 0x7F, lo7(a), hi7(a)]);
+    }
+
+    /// Get Position: the board answers 2 bytes (low, high), the commanded
+    /// pulse with ramping applied, not a measurement.
+    pub fn get_position(&self, out: &mut Vec<u8>, channel: u8) {
+        self.command(out, cmd::GET_POSITION);
+        out.push(channel & 0x7F);
+    }
+
+    /// Get Moving State: 1 byte, 0 or 1 (reliable on Mini boards only).
+    pub fn get_moving_state(&self, out: &mut Vec<u8>) {
+        self.command(out, cmd::GET_MOVING_STATE);
+    }
+
+    /// Get Errors: 2 bytes of error bits; reading clears them.
+    pub fn get_errors(&self, out: &mut Vec<u8>) {
+        self.command(out, cmd::GET_ERRORS);
+    }
+
+    pub fn go_home(&self, out: &mut Vec<u8>) {
+        self.command(out, cmd::GO_HOME);
+    }
+}
+
+/// The 2-byte reply to Get Position or Get Errors (low byte first).
+pub fn decode_u16(reply: [u8; 2]) -> u16 {
+    u16::from_le_bytes(reply)
+}
+
+/// Error bits of Get Errors, named as in Pololu's guide.
+pub const ERROR_BITS: [&str; 9] = [
+    "serial signal error",
+    "serial overrun error",
+    "serial buffer full",
+    "serial CRC error",
+    "serial protocol error",
+    "serial timeout",
+    "script stack error",
+    "script call stack error",
+    "script program counter error",
+];
+
+/// Names of the bits set in a Get Errors reply.
+pub fn error_names(bits: u16) -> impl Iterator<Item = &'static str> {
+    ERROR_BITS
+        .iter()
+        .enumerate()
+        .filter(move |(i, _)| bits >> i & 1 == 1)
+        .map(|(_, n)| *n)
+}
+
+/// A speed limit in µs per second as the board's unit, (0.25 µs)/(10 ms),
+/// rounded down so the board never moves faster than asked, and at least 1
+/// (0 would mean unlimited).
+pub fn speed_units(us_per_s: f64) -> u16 {
+    // 1 unit = 0.25 µs per 10 ms = 25 µs/s.
+    ((us_per_s / 25.0).floor()).clamp(1.0, 16383.0) as u16
+}
+
+/// An acceleration limit in µs/s² as the board's unit,
+/// (0.25 µs)/(10 ms)/(80 ms) = 312.5 µs/s², rounded down, within 1..=255.
+pub fn acceleration_units(us_per_s2: f64) -> u16 {
+    ((us_per_s2 / 312.5).floor()).clamp(1.0, 255.0) as u16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn byte_strings_from_the_guide() {
+        let e = Encoder::new(Framing::Compact);
+        let mut out = Vec::new();
+        // 1500 µs = 6000 quarter-µs → 84 ch 70 2E.
+        e.set_target(&mut out, 0, 6000);
+        assert_eq!(out, [0x84, 0x00, 0x70, 0x2E]);
+        out.clear();
+        // The guide's Set Multiple Targets example: 9F 02 03 00 00 70 2E.
+        e.set_multiple_targets(&mut out, 3, &[0, 6000]);
+        assert_eq!(out, [0x9F, 0x02, 0x03, 0x00, 0x00, 0x70, 0x2E]);
+        out.clear();
+        // Set Speed 140 on channel 5: 87 05 0C 01.
+        e.set_speed(&mut out, 5, 140);
+        assert_eq!(out, [0x87, 0x05, 0x0C, 0x01]);
+        out.clear();
+        e.get_position(&mut out, 2);
+        e.get_errors(&mut out);
+        e.go_home(&mut out);
+        assert_eq!(out, [0x90, 0x02, 0xA1, 0xA2]);
+    }
+
+    #[test]
+    fn pololu_framing_clears_the_command_msb() {
+        let e = Encoder::new(Framing::Pololu { device: 12 });
+        let mut out = Vec::new();
+        e.set_target(&mut out, 1, 6000);
+        assert_eq!(out, [0xAA, 0x0C, 0x04, 0x01, 0x70, 0x2E]);
+    }
+
+    #[test]
+    fn units() {
+        // 140 units = 3.5 µs/ms = 3500 µs/s.
+        assert_eq!(speed_units(3500.0), 140);
+        assert_eq!(speed_units(10.0), 1);
+        // 1 unit of acceleration = 0.25 µs / 10 ms / 80 ms = 312.5 µs/s².
+        assert_eq!(acceleration_units(3125.0), 10);
+        assert_eq!(acceleration_units(1e9), 255);
+        assert_eq!(decode_u16([0x70, 0x17]), 6000);
+        assert_eq!(
+            error_names(0b1_0001).collect::<Vec<_>>(),
+            ["serial signal error", "serial protocol error"]
+        );
+    }
+}

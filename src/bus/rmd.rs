@@ -1,0 +1,181 @@
+//! MyActuator RMD-X (protocol V3) CAN frames, controller side: what the RMD
+//! backend sends each tick and how it reads the replies as feedback.
+//!
+//! Facts from ../shared/reference/animatronics-prior-art.md §9.3 (the
+//! myactuator_rmd SDK and the V2.35 protocol text): request id 0x140 + motor
+//! id, reply id 0x240 + motor id, DLC 8, little-endian fields; angles in
+//! 0.01° for commands, speeds in 1 dps. The sim decodes with its own code.
+
+/// A CAN 2.0 data frame with a standard id, as both transports carry it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CanFrame {
+    pub id: u16,
+    pub len: u8,
+    pub data: [u8; 8],
+}
+
+impl CanFrame {
+    pub fn new(id: u16, data: [u8; 8]) -> Self {
+        CanFrame { id, len: 8, data }
+    }
+
+    pub fn payload(&self) -> &[u8] {
+        &self.data[..self.len.min(8) as usize]
+    }
+}
+
+pub const REQUEST_BASE: u16 = 0x140;
+pub const REPLY_BASE: u16 = 0x240;
+
+pub mod cmd {
+    pub const MOTOR_OFF: u8 = 0x80;
+    pub const STOP: u8 = 0x81;
+    pub const MULTI_TURN_ANGLE: u8 = 0x92;
+    pub const STATUS_1: u8 = 0x9A;
+    pub const POSITION_WITH_SPEED: u8 = 0xA4;
+    pub const WATCHDOG: u8 = 0xB3;
+}
+
+fn request(motor: u8, data: [u8; 8]) -> CanFrame {
+    CanFrame::new(REQUEST_BASE + motor as u16, data)
+}
+
+/// 0xA4: go to `angle_centideg` (0.01°, multi-turn) at no more than `max_dps`.
+pub fn position(motor: u8, angle_centideg: i32, max_dps: u16) -> CanFrame {
+    let s = max_dps.to_le_bytes();
+    let a = angle_centideg.to_le_bytes();
+    request(
+        motor,
+        [
+            cmd::POSITION_WITH_SPEED,
+            0,
+            s[0],
+            s[1],
+            a[0],
+            a[1],
+            a[2],
+            a[3],
+        ],
+    )
+}
+
+/// 0x80: torque off.
+pub fn motor_off(motor: u8) -> CanFrame {
+    request(motor, [cmd::MOTOR_OFF, 0, 0, 0, 0, 0, 0, 0])
+}
+
+/// 0x81: stop where it is, holding.
+pub fn stop(motor: u8) -> CanFrame {
+    request(motor, [cmd::STOP, 0, 0, 0, 0, 0, 0, 0])
+}
+
+/// 0x92: ask for the multi-turn angle.
+pub fn read_angle(motor: u8) -> CanFrame {
+    request(motor, [cmd::MULTI_TURN_ANGLE, 0, 0, 0, 0, 0, 0, 0])
+}
+
+/// 0x9A: ask for temperature, voltage and the error state.
+pub fn read_status(motor: u8) -> CanFrame {
+    request(motor, [cmd::STATUS_1, 0, 0, 0, 0, 0, 0, 0])
+}
+
+/// 0xB3: stop the motor by itself if no command arrives for `timeout_ms`
+/// (0 disables), so a crashed controller cannot leave a neck driving.
+pub fn watchdog(motor: u8, timeout_ms: u32) -> CanFrame {
+    let t = timeout_ms.to_le_bytes();
+    request(motor, [cmd::WATCHDOG, 0, 0, 0, t[0], t[1], t[2], t[3]])
+}
+
+/// What a reply says about the motor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reply {
+    /// Reply to 0xA4 (and the other motion commands): temperature °C,
+    /// torque current in A, speed in dps, angle in whole degrees.
+    Motion {
+        motor: u8,
+        temperature_c: i8,
+        current_a: f32,
+        speed_dps: i16,
+        angle_deg: i16,
+    },
+    /// Reply to 0x92: multi-turn angle in 0.01°.
+    Angle { motor: u8, angle_centideg: i32 },
+    /// Reply to 0x9A: temperature °C, bus voltage V, error code bits.
+    Status {
+        motor: u8,
+        temperature_c: i8,
+        voltage_v: f32,
+        errors: u16,
+    },
+    /// Any other echo (0x80, 0x81, 0xB3 acknowledge by echoing).
+    Ack { motor: u8, command: u8 },
+}
+
+/// Decode a frame from the bus; `None` for frames that are not RMD replies.
+pub fn decode(frame: &CanFrame) -> Option<Reply> {
+    if !(REPLY_BASE + 1..=REPLY_BASE + 32).contains(&frame.id) || frame.len != 8 {
+        return None;
+    }
+    let motor = (frame.id - REPLY_BASE) as u8;
+    let d = frame.data;
+    let i16at = |i: usize| i16::from_le_bytes([d[i], d[i + 1]]);
+    Some(match d[0] {
+        cmd::POSITION_WITH_SPEED | 0xA1 | 0xA2 | 0x9C => Reply::Motion {
+            motor,
+            temperature_c: d[1] as i8,
+            current_a: i16at(2) as f32 * 0.01,
+            speed_dps: i16at(4),
+            angle_deg: i16at(6),
+        },
+        cmd::MULTI_TURN_ANGLE => Reply::Angle {
+            motor,
+            angle_centideg: i32::from_le_bytes([d[4], d[5], d[6], d[7]]),
+        },
+        cmd::STATUS_1 => Reply::Status {
+            motor,
+            temperature_c: d[1] as i8,
+            voltage_v: u16::from_le_bytes([d[4], d[5]]) as f32 * 0.1,
+            errors: u16::from_le_bytes([d[6], d[7]]),
+        },
+        command => Reply::Ack { motor, command },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn byte_strings_from_the_protocol() {
+        // +360.00° at 500 dps: A4 00 F4 01 A0 8C 00 00, to motor 1 on 0x141.
+        let f = position(1, 36000, 500);
+        assert_eq!(f.id, 0x141);
+        assert_eq!(f.data, [0xA4, 0x00, 0xF4, 0x01, 0xA0, 0x8C, 0x00, 0x00]);
+        // −360.00°: A4 00 F4 01 60 73 FF FF.
+        assert_eq!(
+            position(1, -36000, 500).data,
+            [0xA4, 0x00, 0xF4, 0x01, 0x60, 0x73, 0xFF, 0xFF]
+        );
+        assert_eq!(watchdog(3, 500).data, [0xB3, 0, 0, 0, 0xF4, 0x01, 0, 0]);
+        assert_eq!(motor_off(2).id, 0x142);
+    }
+
+    #[test]
+    fn decodes_the_documented_reply() {
+        // A4 32 64 00 F4 01 2D 00 = 50 °C, 1.00 A, 500 dps, 45°.
+        let f = CanFrame::new(0x241, [0xA4, 0x32, 0x64, 0x00, 0xF4, 0x01, 0x2D, 0x00]);
+        match decode(&f) {
+            Some(Reply::Motion {
+                motor: 1,
+                temperature_c: 50,
+                current_a,
+                speed_dps: 500,
+                angle_deg: 45,
+            }) => {
+                assert!((current_a - 1.0).abs() < 1e-6)
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(decode(&CanFrame::new(0x141, [0xA4; 8])), None);
+    }
+}
