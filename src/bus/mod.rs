@@ -2,5 +2,6 @@
 //! turning channel targets into bytes on a port. Lands with issue 5.
 
 pub mod maestro;
+pub mod ports;
 pub mod rmd;
 pub mod slcan;

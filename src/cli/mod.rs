@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 pub mod inspect;
 mod pending;
+mod ports;
 
 /// An error on its way to the user: already worded, printed once by `main`.
 pub struct Failure(pub String);
@@ -179,7 +180,7 @@ pub fn run(command: Command) -> CliResult {
         Command::Play { .. } => pending::not_landed("play", 4),
         Command::Render { .. } => pending::not_landed("render", 7),
         Command::Check { .. } => pending::not_landed("check", 4),
-        Command::Ports => pending::not_landed("ports", 5),
+        Command::Ports => ports::run(),
         Command::Scan { .. } => pending::not_landed("scan", 5),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { .. } => pending::not_landed("fit", 6),
