@@ -1,0 +1,577 @@
+//! Dynamixel Protocol 2.0 servos through the `dynamixel2` crate: the backend
+//! that turns one tick's goal positions into one Sync Write, and reads the
+//! servos back by Sync Read.
+//!
+//! What this layer knows that the crate does not (../shared/reference/crates.md §2):
+//! - The crate's 128-byte buffers cap a Sync Write at 22 servos, so buffers
+//!   are sized from the servo count at start.
+//! - Its plain `sync_read` drops every servo after a missing one, and every
+//!   read it times itself waits 34 ms for a reply that never comes; at 100 Hz
+//!   that is three ticks lost. Feedback here is read with the crate's raw
+//!   `write_instruction` + `read_status_response_deadline` against a deadline
+//!   computed from the wire time of the replies expected, and each reply is
+//!   matched by the id it carries. A missing servo costs the margin, not 34 ms,
+//!   and the others' data still arrives.
+//! - Return Delay Time defaults to 500 µs per servo, which alone blows a
+//!   feedback budget; it is set to 0 unless the rig says otherwise.
+//! - Torque comes on only after Goal Position has been set to the present
+//!   position, so nothing moves at start.
+//!
+//! Positions are in the servo's native ticks (4096 per turn).
+
+use std::io;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use dynamixel2::instructions::{SyncWriteData, instruction_id, packet_id};
+use dynamixel2::{ReadError, TransferError, WriteError};
+
+/// Control table addresses of the X series (protocols.md §2).
+pub mod addr {
+    pub const RETURN_DELAY_TIME: u16 = 9;
+    pub const MAX_POSITION_LIMIT: u16 = 48;
+    pub const MIN_POSITION_LIMIT: u16 = 52;
+    pub const TORQUE_ENABLE: u16 = 64;
+    pub const HARDWARE_ERROR_STATUS: u16 = 70;
+    pub const PROFILE_ACCELERATION: u16 = 108;
+    pub const PROFILE_VELOCITY: u16 = 112;
+    pub const GOAL_POSITION: u16 = 116;
+    pub const PRESENT_CURRENT: u16 = 126;
+    pub const PRESENT_VELOCITY: u16 = 128;
+    pub const PRESENT_POSITION: u16 = 132;
+}
+
+/// Model numbers as Ping reports them (protocols.md §3), with names.
+pub fn model_name(model: u16) -> &'static str {
+    match model {
+        350 => "XL-320",
+        1000 => "XH430-W350",
+        1010 => "XH430-W210",
+        1020 => "XM430-W350",
+        1030 => "XM430-W210",
+        1040 => "XH430-V350",
+        1050 => "XH430-V210",
+        1060 => "XL430-W250",
+        1070 => "XC430-W150",
+        1080 => "XC430-W240",
+        1090 => "2XL430-W250",
+        1120 => "XM540-W270",
+        1130 => "XM540-W150",
+        1160 => "2XC430-W250",
+        1190 => "XL330-M077",
+        1200 => "XL330-M288",
+        1210 => "XC330-T181",
+        1220 => "XC330-T288",
+        1230 => "XC330-M181",
+        1240 => "XC330-M288",
+        _ => "unknown model",
+    }
+}
+
+/// Hardware Error Status bits (protocols.md §2, address 70).
+pub fn hardware_error_names(bits: u8) -> impl Iterator<Item = &'static str> {
+    [
+        (0, "input voltage"),
+        (2, "overheating"),
+        (3, "motor encoder"),
+        (4, "electrical shock"),
+        (5, "overload"),
+    ]
+    .into_iter()
+    .filter(move |(b, _)| bits >> b & 1 == 1)
+    .map(|(_, n)| n)
+}
+
+/// What the start-up sequence writes to one servo.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ServoSetup {
+    pub id: u8,
+    /// The model the rig expects, if it names one (checked against Ping).
+    pub model: Option<u16>,
+    /// Position limits in ticks, written to the servo's own limit registers
+    /// so it refuses to go further even if a bad goal got through.
+    pub min: i32,
+    pub max: i32,
+    /// Profile Velocity (0.229 rpm units) and Profile Acceleration
+    /// (214.577 rev/min² units); 0 means unlimited to the servo.
+    pub profile_velocity: u32,
+    pub profile_acceleration: u32,
+}
+
+/// One servo's state as last read.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Feedback {
+    /// Present Position, ticks.
+    pub position: i32,
+    /// Present Velocity, 0.229 rpm units.
+    pub velocity: i32,
+    /// Present Current (mA-ish units) or Present Load (0.1 %), per model.
+    pub current: i16,
+}
+
+/// What Ping found at start.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Found {
+    pub id: u8,
+    pub model: u16,
+    pub firmware: u8,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DxlError {
+    #[error("cannot open {port}: {source}")]
+    Open { port: String, source: io::Error },
+    #[error("servo {id}: {what}: {source}")]
+    Transfer {
+        id: u8,
+        what: &'static str,
+        source: TransferError,
+    },
+    #[error("bus write failed: {0}")]
+    Write(#[from] WriteError),
+    #[error("servo {id} does not answer (not found at start)")]
+    Missing { id: u8 },
+}
+
+struct Slot {
+    setup: ServoSetup,
+    /// Last feedback, and the tick count at which it arrived.
+    feedback: Option<Feedback>,
+    /// Consecutive feedback reads this servo missed.
+    misses: u32,
+    /// Hardware Error Status as last read (0 = fine).
+    hardware_error: u8,
+    /// Seen the Alert bit in a status since the last hardware error read.
+    alert: bool,
+}
+
+/// Timing knobs of the feedback path.
+#[derive(Clone, Copy, Debug)]
+pub struct Timing {
+    /// Return Delay Time written at start, in the servo's 2 µs units.
+    pub return_delay: u8,
+    /// Added to the computed wire time of a read before giving up: covers
+    /// the USB adapter's latency (1 ms with FTDI's latency timer at 1).
+    pub margin: Duration,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            return_delay: 0,
+            margin: Duration::from_micros(1500),
+        }
+    }
+}
+
+type Client = dynamixel2::Bus<Vec<u8>, Vec<u8>>;
+
+/// One Dynamixel bus, owned by its bus thread.
+pub struct Dynamixel {
+    client: Client,
+    baud: u32,
+    timing: Timing,
+    slots: Vec<Slot>,
+    /// Reused Sync Write payload, one entry per servo, so a tick does not allocate.
+    goals: Vec<SyncWriteData<[u8; 4]>>,
+    /// Ids to Sync Read (the servos answering), reused.
+    read_ids: Vec<u8>,
+}
+
+/// Seconds a packet of `bytes` takes on the wire at 8N1.
+pub fn wire_time(bytes: usize, baud: u32) -> Duration {
+    Duration::from_nanos((bytes as u64 * 10 * 1_000_000_000).div_ceil(baud.max(1) as u64))
+}
+
+/// Bytes of a status packet carrying `params` parameter bytes.
+pub const fn status_len(params: usize) -> usize {
+    11 + params
+}
+
+/// Bytes of a Sync Write of `len` data bytes to `n` servos.
+pub const fn sync_write_len(n: usize, len: usize) -> usize {
+    14 + n * (1 + len)
+}
+
+/// Bytes of a Sync Read request for `n` servos.
+pub const fn sync_read_len(n: usize) -> usize {
+    14 + n
+}
+
+/// The feedback block read each time: Present Current (2), Velocity (4),
+/// Position (4), contiguous from address 126.
+const FEEDBACK_LEN: u16 = 10;
+
+impl Dynamixel {
+    /// Open the port at `baud`. Buffers are sized for `servos` servos.
+    pub fn open(port: &Path, baud: u32, servos: usize, timing: Timing) -> Result<Self, DxlError> {
+        let open_err = |source| DxlError::Open {
+            port: port.display().to_string(),
+            source,
+        };
+        let serial = dynamixel2::serial2::SerialPort::open(port, baud).map_err(open_err)?;
+        // Room for the largest packet either way: a Sync Write of 4 bytes to
+        // every servo, or a Sync Read's replies, stuffed (at most 4/3 size).
+        let size = (sync_write_len(servos, 4).max(servos * status_len(FEEDBACK_LEN as usize)) * 4
+            / 3
+            + 64)
+            .max(1024);
+        let mut client = Client::with_buffers(serial, vec![0; size], vec![0; size])
+            .map_err(|e| open_err(io::Error::other(e.to_string())))?;
+        // A pty reports 38400 baud; the crate times its replies from this value.
+        client.set_baud_rate(baud).map_err(open_err)?;
+        Ok(Dynamixel {
+            client,
+            baud,
+            timing,
+            slots: Vec::with_capacity(servos),
+            goals: Vec::with_capacity(servos),
+            read_ids: Vec::with_capacity(servos),
+        })
+    }
+
+    pub fn baud(&self) -> u32 {
+        self.baud
+    }
+
+    /// Ping one id with a short deadline instead of the crate's 34 ms.
+    pub fn ping(&mut self, id: u8) -> Option<Found> {
+        let deadline = Instant::now()
+            + wire_time(10 + status_len(3), self.baud)
+            + Duration::from_micros(2 * 254 + 100)
+            + self.timing.margin;
+        self.client
+            .write_instruction(id, instruction_id::PING, 0, |_| {})
+            .ok()?;
+        let st = self.client.read_status_response_deadline(deadline).ok()?;
+        let p = st.parameters();
+        (st.packet_id() == id && p.len() >= 3).then(|| Found {
+            id,
+            model: u16::from_le_bytes([p[0], p[1]]),
+            firmware: p[2],
+        })
+    }
+
+    fn write_u8(
+        &mut self,
+        id: u8,
+        address: u16,
+        v: u8,
+        what: &'static str,
+    ) -> Result<(), DxlError> {
+        retry(|| self.client.write_u8(id, address, v).map(drop))
+            .map_err(|source| DxlError::Transfer { id, what, source })
+    }
+
+    fn write_u32(
+        &mut self,
+        id: u8,
+        address: u16,
+        v: u32,
+        what: &'static str,
+    ) -> Result<(), DxlError> {
+        retry(|| self.client.write_u32(id, address, v).map(drop))
+            .map_err(|source| DxlError::Transfer { id, what, source })
+    }
+
+    fn read_u32(&mut self, id: u8, address: u16, what: &'static str) -> Result<u32, DxlError> {
+        retry(|| self.client.read_u32(id, address).map(|r| r.data))
+            .map_err(|source| DxlError::Transfer { id, what, source })
+    }
+
+    /// The start-up sequence: ping every servo (missing ones are returned,
+    /// not fatal, so the rest of the face still runs), then for each servo
+    /// found: torque off, Return Delay Time, position limits, profile,
+    /// Goal Position = Present Position, torque on. Returns what Ping found
+    /// and the ids that did not answer.
+    pub fn start(&mut self, servos: &[ServoSetup]) -> Result<(Vec<Found>, Vec<u8>), DxlError> {
+        let mut found = Vec::new();
+        let mut missing = Vec::new();
+        self.slots.clear();
+        for s in servos {
+            match self.ping(s.id).or_else(|| self.ping(s.id)) {
+                Some(f) => found.push(f),
+                None => missing.push(s.id),
+            }
+            self.slots.push(Slot {
+                setup: s.clone(),
+                feedback: None,
+                misses: 0,
+                hardware_error: 0,
+                alert: false,
+            });
+        }
+        for i in 0..self.slots.len() {
+            let s = self.slots[i].setup.clone();
+            if missing.contains(&s.id) {
+                self.slots[i].misses = u32::MAX / 2;
+                continue;
+            }
+            // EEPROM items (below 64) are writable only with torque off.
+            self.write_u8(s.id, addr::TORQUE_ENABLE, 0, "torque off")?;
+            self.write_u8(
+                s.id,
+                addr::RETURN_DELAY_TIME,
+                self.timing.return_delay,
+                "return delay time",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::MIN_POSITION_LIMIT,
+                s.min.max(0) as u32,
+                "min position limit",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::MAX_POSITION_LIMIT,
+                s.max.max(0) as u32,
+                "max position limit",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::PROFILE_ACCELERATION,
+                s.profile_acceleration,
+                "profile acceleration",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::PROFILE_VELOCITY,
+                s.profile_velocity,
+                "profile velocity",
+            )?;
+            let present = self.read_u32(s.id, addr::PRESENT_POSITION, "present position")? as i32;
+            // Goal = present before torque on: the servo holds where it is.
+            self.write_u32(s.id, addr::GOAL_POSITION, present as u32, "goal position")?;
+            self.write_u8(s.id, addr::TORQUE_ENABLE, 1, "torque on")?;
+            self.slots[i].feedback = Some(Feedback {
+                position: present,
+                ..Feedback::default()
+            });
+        }
+        self.goals.clear();
+        for s in &self.slots {
+            self.goals.push(SyncWriteData {
+                motor_id: s.setup.id,
+                data: [0; 4],
+            });
+        }
+        Ok((found, missing))
+    }
+
+    /// The servos in rig order.
+    pub fn ids(&self) -> impl Iterator<Item = u8> + '_ {
+        self.slots.iter().map(|s| s.setup.id)
+    }
+
+    /// One Sync Write of Goal Position for every servo, in rig order. No
+    /// reply comes back from a Sync Write, so this costs the wire time only.
+    /// A failed write is retried once (it failed before anything moved).
+    pub fn write_goals(&mut self, goals: &[i32]) -> Result<(), DxlError> {
+        for (g, &v) in self.goals.iter_mut().zip(goals) {
+            g.data = v.to_le_bytes();
+        }
+        let n = self.goals.len().min(goals.len());
+        let res = self
+            .client
+            .sync_write(addr::GOAL_POSITION, 4, &self.goals[..n]);
+        match res {
+            Ok(()) => Ok(()),
+            Err(_) => Ok(self
+                .client
+                .sync_write(addr::GOAL_POSITION, 4, &self.goals[..n])?),
+        }
+    }
+
+    /// Sync Read of current, velocity and position from every servo that is
+    /// answering, bounded by the wire time of the replies plus the margin.
+    /// Returns how many answered. Servos that missed are counted in
+    /// [`Self::misses`]; after three misses in a row a servo leaves the
+    /// Sync Read list and is probed by [`Self::probe_missing`] instead, so it
+    /// costs nothing on the ticks in between.
+    pub fn read_feedback(&mut self) -> Result<usize, DxlError> {
+        self.read_ids.clear();
+        for s in &self.slots {
+            if s.misses < 3 {
+                self.read_ids.push(s.setup.id);
+            }
+        }
+        let n = self.read_ids.len();
+        if n == 0 {
+            return Ok(0);
+        }
+        let ids = &self.read_ids;
+        self.client.write_instruction(
+            packet_id::BROADCAST,
+            instruction_id::SYNC_READ,
+            4 + n,
+            |buf| {
+                buf[0..2].copy_from_slice(&addr::PRESENT_CURRENT.to_le_bytes());
+                buf[2..4].copy_from_slice(&FEEDBACK_LEN.to_le_bytes());
+                buf[4..4 + n].copy_from_slice(ids);
+            },
+        )?;
+        let per_reply = wire_time(status_len(FEEDBACK_LEN as usize), self.baud)
+            + Duration::from_micros(2 * self.timing.return_delay as u64);
+        let deadline = Instant::now()
+            + wire_time(sync_read_len(n), self.baud)
+            + per_reply * n as u32
+            + self.timing.margin;
+        for s in self.slots.iter_mut() {
+            if s.misses < 3 {
+                s.misses += 1; // cleared below when its reply arrives
+            }
+        }
+        let mut answered = 0;
+        for _ in 0..n {
+            match self.client.read_status_response_deadline(deadline) {
+                Ok(st) => {
+                    let id = st.packet_id();
+                    let p = st.parameters();
+                    let alert = st.alert();
+                    if p.len() < FEEDBACK_LEN as usize {
+                        continue;
+                    }
+                    let fb = Feedback {
+                        current: i16::from_le_bytes([p[0], p[1]]),
+                        velocity: i32::from_le_bytes([p[2], p[3], p[4], p[5]]),
+                        position: i32::from_le_bytes([p[6], p[7], p[8], p[9]]),
+                    };
+                    if let Some(s) = self.slots.iter_mut().find(|s| s.setup.id == id) {
+                        s.feedback = Some(fb);
+                        s.misses = 0;
+                        s.alert |= alert;
+                        answered += 1;
+                    }
+                }
+                // A corrupted reply: the others may still be good.
+                Err(ReadError::InvalidMessage(_)) | Err(ReadError::MotorError(_)) => continue,
+                // Timed out: whoever has not answered by now will not.
+                Err(_) => break,
+            }
+        }
+        Ok(answered)
+    }
+
+    /// Ping the servos that left the Sync Read list; one that answers comes
+    /// back. Call it at a low rate (the loop backs off between probes).
+    pub fn probe_missing(&mut self) -> usize {
+        let mut back = 0;
+        for i in 0..self.slots.len() {
+            if self.slots[i].misses >= 3 {
+                let id = self.slots[i].setup.id;
+                if self.ping(id).is_some() {
+                    self.slots[i].misses = 0;
+                    back += 1;
+                }
+            }
+        }
+        back
+    }
+
+    /// Read Hardware Error Status of every answering servo (about once a
+    /// second, or when a status carried the Alert bit).
+    pub fn read_hardware_errors(&mut self) {
+        for i in 0..self.slots.len() {
+            if self.slots[i].misses >= 3 {
+                continue;
+            }
+            let id = self.slots[i].setup.id;
+            let deadline =
+                Instant::now() + wire_time(14 + status_len(1), self.baud) + self.timing.margin;
+            let ok = self
+                .client
+                .write_instruction(id, instruction_id::READ, 4, |b| {
+                    b[0..2].copy_from_slice(&addr::HARDWARE_ERROR_STATUS.to_le_bytes());
+                    b[2..4].copy_from_slice(&1u16.to_le_bytes());
+                })
+                .is_ok();
+            if !ok {
+                continue;
+            }
+            if let Ok(st) = self.client.read_status_response_deadline(deadline) {
+                if st.packet_id() == id && !st.parameters().is_empty() {
+                    self.slots[i].hardware_error = st.parameters()[0];
+                    self.slots[i].alert = false;
+                }
+            }
+        }
+    }
+
+    /// Last feedback of servo `i` (rig order).
+    pub fn feedback(&self, i: usize) -> Option<Feedback> {
+        self.slots.get(i)?.feedback
+    }
+
+    /// Consecutive missed reads of servo `i`.
+    pub fn misses(&self, i: usize) -> u32 {
+        self.slots.get(i).map_or(0, |s| s.misses)
+    }
+
+    /// Hardware Error Status of servo `i` as last read.
+    pub fn hardware_error(&self, i: usize) -> u8 {
+        self.slots.get(i).map_or(0, |s| s.hardware_error)
+    }
+
+    /// Whether servo `i` raised the Alert bit since its error status was read.
+    pub fn alert(&self, i: usize) -> bool {
+        self.slots.get(i).is_some_and(|s| s.alert)
+    }
+
+    /// Torque on or off for every answering servo (a broadcast would also
+    /// reach servos the rig does not own).
+    pub fn torque(&mut self, on: bool) -> Result<(), DxlError> {
+        let ids: Vec<u8> = self
+            .slots
+            .iter()
+            .filter(|s| s.misses < 3)
+            .map(|s| s.setup.id)
+            .collect();
+        for id in ids {
+            self.write_u8(id, addr::TORQUE_ENABLE, u8::from(on), "torque")?;
+        }
+        Ok(())
+    }
+
+    /// Reboot one servo, the only way out of a hardware-error shutdown. Only
+    /// on the operator's word: a servo that overheated needs a look first.
+    pub fn reboot(&mut self, id: u8) -> Result<(), DxlError> {
+        retry(|| self.client.reboot(id).map(drop)).map_err(|source| DxlError::Transfer {
+            id,
+            what: "reboot",
+            source,
+        })
+    }
+}
+
+/// Try a transfer twice: a single corrupted byte on a long cable should not
+/// abort a start-up.
+fn retry<T>(mut f: impl FnMut() -> Result<T, TransferError>) -> Result<T, TransferError> {
+    match f() {
+        Ok(v) => Ok(v),
+        Err(TransferError::ReadError(ReadError::MotorError(e))) => {
+            Err(TransferError::ReadError(ReadError::MotorError(e)))
+        }
+        Err(_) => f(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packet_sizes_and_wire_times() {
+        // crates.md §2: a Sync Write of 4 bytes to 12 servos is 14 + 5·12 = 74 B,
+        // 0.74 ms at 1 Mbaud; the Sync Read request for 12 is 26 B.
+        assert_eq!(sync_write_len(12, 4), 74);
+        assert_eq!(wire_time(74, 1_000_000), Duration::from_micros(740));
+        assert_eq!(sync_read_len(12), 26);
+        // A status packet with 4 parameter bytes is 15 B.
+        assert_eq!(status_len(4), 15);
+        assert_eq!(model_name(1060), "XL430-W250");
+        assert_eq!(
+            hardware_error_names(0b10_0100).collect::<Vec<_>>(),
+            ["overheating", "overload"]
+        );
+    }
+}
