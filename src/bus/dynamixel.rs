@@ -488,11 +488,12 @@ impl Dynamixel {
             if !ok {
                 continue;
             }
-            if let Ok(st) = self.client.read_status_response_deadline(deadline) {
-                if st.packet_id() == id && !st.parameters().is_empty() {
-                    self.slots[i].hardware_error = st.parameters()[0];
-                    self.slots[i].alert = false;
-                }
+            if let Ok(st) = self.client.read_status_response_deadline(deadline)
+                && st.packet_id() == id
+                && !st.parameters().is_empty()
+            {
+                self.slots[i].hardware_error = st.parameters()[0];
+                self.slots[i].alert = false;
             }
         }
     }
