@@ -175,6 +175,154 @@ pub fn acceleration_units(us_per_s2: f64) -> u16 {
     ((us_per_s2 / 312.5).floor()).clamp(1.0, 255.0) as u16
 }
 
+/// One Maestro channel as the backend drives it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelSetup {
+    pub channel: u8,
+    /// Speed limit in the board's unit (see [`speed_units`]); written before
+    /// the first target, because the board has no feedback to ramp from.
+    pub speed: u16,
+    /// Acceleration limit in the board's unit (see [`acceleration_units`]).
+    pub acceleration: u16,
+}
+
+/// A Maestro board on a serial port (USB virtual COM or TTL).
+pub struct Maestro<P: std::io::Read + std::io::Write> {
+    port: P,
+    board: Board,
+    encoder: Encoder,
+    channels: Vec<u8>,
+    /// Reused for each tick's bytes.
+    out: Vec<u8>,
+    /// Reused: targets regrouped into runs of consecutive channels.
+    run: Vec<u16>,
+}
+
+impl Maestro<Box<dyn serialport::SerialPort>> {
+    /// Open the board's serial port. The Maestro detects the baud rate from
+    /// the first 0xAA on TTL; on USB the rate is ignored.
+    pub fn open(path: &str, baud: u32, board: Board, framing: Framing) -> std::io::Result<Self> {
+        let port = serialport::new(path, baud)
+            .timeout(std::time::Duration::from_millis(20))
+            .open()
+            .map_err(std::io::Error::other)?;
+        Ok(Maestro::new(port, board, framing))
+    }
+}
+
+impl<P: std::io::Read + std::io::Write> Maestro<P> {
+    pub fn new(port: P, board: Board, framing: Framing) -> Self {
+        Maestro {
+            port,
+            board,
+            encoder: Encoder::new(framing),
+            channels: Vec::new(),
+            out: Vec::with_capacity(256),
+            run: Vec::with_capacity(24),
+        }
+    }
+
+    /// Set each channel's speed and acceleration limits, then clear any
+    /// latched error. Returns the error bits found (they say whether an
+    /// earlier session left the board unhappy).
+    pub fn start(&mut self, channels: &[ChannelSetup]) -> std::io::Result<u16> {
+        self.channels = channels.iter().map(|c| c.channel).collect();
+        self.out.clear();
+        for c in channels {
+            self.encoder.set_speed(&mut self.out, c.channel, c.speed);
+            self.encoder
+                .set_acceleration(&mut self.out, c.channel, c.acceleration);
+        }
+        self.port.write_all(&self.out)?;
+        self.errors()
+    }
+
+    /// One tick's targets (quarter-µs, in the order of `start`'s channels):
+    /// Set Multiple Targets for each run of consecutive channels on a Mini
+    /// board, Set Target per channel otherwise.
+    pub fn write_targets(&mut self, targets: &[u16]) -> std::io::Result<()> {
+        self.out.clear();
+        let n = self.channels.len().min(targets.len());
+        if self.board.has_multiple_targets() {
+            let mut i = 0;
+            while i < n {
+                let first = self.channels[i];
+                self.run.clear();
+                self.run.push(targets[i]);
+                while i + self.run.len() < n
+                    && self.channels[i + self.run.len()] == first + self.run.len() as u8
+                {
+                    self.run.push(targets[i + self.run.len()]);
+                }
+                if self.run.len() == 1 {
+                    self.encoder.set_target(&mut self.out, first, self.run[0]);
+                } else {
+                    self.encoder
+                        .set_multiple_targets(&mut self.out, first, &self.run);
+                }
+                i += self.run.len();
+            }
+        } else {
+            for (&c, &t) in self.channels.iter().zip(targets) {
+                self.encoder.set_target(&mut self.out, c, t);
+            }
+        }
+        self.port.write_all(&self.out)
+    }
+
+    fn ask(&mut self, reply: &mut [u8]) -> std::io::Result<()> {
+        self.port.write_all(&self.out)?;
+        let mut got = 0;
+        let deadline = std::time::Instant::now() + std::time::Duration::from_millis(50);
+        while got < reply.len() {
+            match self.port.read(&mut reply[got..]) {
+                Ok(0) => {}
+                Ok(k) => got += k,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::Interrupted
+                    ) => {}
+                Err(e) => return Err(e),
+            }
+            if got < reply.len() && std::time::Instant::now() >= deadline {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::TimedOut,
+                    "the Maestro did not answer",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Get Errors (clears them on the board).
+    pub fn errors(&mut self) -> std::io::Result<u16> {
+        self.out.clear();
+        self.encoder.get_errors(&mut self.out);
+        let mut r = [0u8; 2];
+        self.ask(&mut r)?;
+        Ok(decode_u16(r))
+    }
+
+    /// Get Position: the pulse the board is sending now (quarter-µs), ramps included.
+    pub fn position(&mut self, channel: u8) -> std::io::Result<u16> {
+        self.out.clear();
+        self.encoder.get_position(&mut self.out, channel);
+        let mut r = [0u8; 2];
+        self.ask(&mut r)?;
+        Ok(decode_u16(r))
+    }
+
+    /// Go Home: every channel to its configured home or off.
+    pub fn go_home(&mut self) -> std::io::Result<()> {
+        self.out.clear();
+        self.encoder.go_home(&mut self.out);
+        self.port.write_all(&self.out)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -179,3 +179,164 @@ mod tests {
         assert_eq!(decode(&CanFrame::new(0x141, [0xA4; 8])), None);
     }
 }
+
+/// One RMD motor as the backend drives it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MotorSetup {
+    pub id: u8,
+    /// The speed cap sent with every 0xA4, dps.
+    pub max_dps: u16,
+    /// 0xB3 communication-loss timeout armed at start, ms.
+    pub watchdog_ms: u32,
+}
+
+/// What the backend last heard from a motor.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotorFeedback {
+    /// Multi-turn angle, 0.01° (from 0x92 at start, whole degrees from 0xA4 replies after).
+    pub angle_centideg: i32,
+    pub speed_dps: i16,
+    pub current_a: f32,
+    pub temperature_c: i8,
+}
+
+/// A chain of RMD motors on one CAN port (SocketCAN or SLCAN).
+pub struct Rmd<P: super::can::CanPort> {
+    port: P,
+    motors: Vec<MotorSetup>,
+    feedback: Vec<Option<MotorFeedback>>,
+    misses: Vec<u32>,
+    bitrate: u32,
+}
+
+/// Time a standard 8-byte data frame takes on the bus, worst case with
+/// stuffing bits: 135 bits (44 + 64 data bits, plus up to 19 stuff bits, plus
+/// the 3-bit interframe space, rounded up).
+pub fn frame_time(bitrate: u32) -> std::time::Duration {
+    std::time::Duration::from_nanos(135 * 1_000_000_000 / bitrate.max(1) as u64)
+}
+
+impl<P: super::can::CanPort> Rmd<P> {
+    pub fn new(port: P, bitrate: u32) -> Self {
+        Rmd {
+            port,
+            motors: Vec::new(),
+            feedback: Vec::new(),
+            misses: Vec::new(),
+            bitrate,
+        }
+    }
+
+    /// Send `frame` and wait for the reply of `motor` with the same command
+    /// byte, within a few frame times.
+    fn ask(&mut self, frame: CanFrame, motor: u8) -> std::io::Result<Option<Reply>> {
+        self.port.send(&frame)?;
+        let deadline = std::time::Instant::now()
+            + frame_time(self.bitrate) * 4
+            + std::time::Duration::from_millis(2);
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            let Some(f) = self.port.recv(left)? else {
+                return Ok(None);
+            };
+            if f.id == REPLY_BASE + motor as u16 && f.data[0] == frame.data[0] {
+                return Ok(decode(&f));
+            }
+        }
+    }
+
+    /// Arm each motor's watchdog and read where it is, so the first command
+    /// ramps from the present angle. Returns the ids that did not answer.
+    pub fn start(&mut self, motors: &[MotorSetup]) -> std::io::Result<Vec<u8>> {
+        self.motors = motors.to_vec();
+        self.feedback = vec![None; motors.len()];
+        self.misses = vec![0; motors.len()];
+        let mut missing = Vec::new();
+        for (i, m) in motors.iter().enumerate() {
+            if self.ask(watchdog(m.id, m.watchdog_ms), m.id)?.is_none() {
+                missing.push(m.id);
+                continue;
+            }
+            if let Some(Reply::Angle { angle_centideg, .. }) = self.ask(read_angle(m.id), m.id)? {
+                self.feedback[i] = Some(MotorFeedback {
+                    angle_centideg,
+                    ..MotorFeedback::default()
+                });
+            } else {
+                missing.push(m.id);
+            }
+        }
+        Ok(missing)
+    }
+
+    /// One 0xA4 per motor with its speed cap; each reply updates feedback.
+    /// Returns how many replied.
+    pub fn write_positions(&mut self, angles_centideg: &[i32]) -> std::io::Result<usize> {
+        for (m, &a) in self.motors.iter().zip(angles_centideg) {
+            self.port.send(&position(m.id, a, m.max_dps))?;
+        }
+        let n = self.motors.len().min(angles_centideg.len());
+        let deadline = std::time::Instant::now()
+            + frame_time(self.bitrate) * (2 * n as u32 + 2)
+            + std::time::Duration::from_millis(1);
+        for m in self.misses.iter_mut().take(n) {
+            *m += 1;
+        }
+        let mut got = 0;
+        while got < n {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            let Some(f) = self.port.recv(left)? else {
+                break;
+            };
+            if let Some(Reply::Motion {
+                motor,
+                temperature_c,
+                current_a,
+                speed_dps,
+                angle_deg,
+            }) = decode(&f)
+                && let Some(i) = self.motors.iter().position(|m| m.id == motor)
+            {
+                self.feedback[i] = Some(MotorFeedback {
+                    angle_centideg: angle_deg as i32 * 100,
+                    speed_dps,
+                    current_a,
+                    temperature_c,
+                });
+                if self.misses[i] > 0 {
+                    self.misses[i] = 0;
+                    got += 1;
+                }
+            }
+        }
+        Ok(got)
+    }
+
+    /// Torque off on every motor (0x80), at the end of a run.
+    pub fn motors_off(&mut self) -> std::io::Result<()> {
+        for i in 0..self.motors.len() {
+            let id = self.motors[i].id;
+            self.port.send(&motor_off(id))?;
+        }
+        Ok(())
+    }
+
+    /// Query status (0x9A) of one motor: temperature, voltage, error bits.
+    pub fn status(&mut self, motor: u8) -> std::io::Result<Option<Reply>> {
+        self.ask(read_status(motor), motor)
+    }
+
+    pub fn feedback(&self, i: usize) -> Option<MotorFeedback> {
+        *self.feedback.get(i)?
+    }
+
+    pub fn misses(&self, i: usize) -> u32 {
+        self.misses.get(i).copied().unwrap_or(0)
+    }
+}
