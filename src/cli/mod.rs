@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 pub mod inspect;
 mod pending;
 mod ports;
+mod scan;
 
 /// An error on its way to the user: already worded, printed once by `main`.
 pub struct Failure(pub String);
@@ -181,7 +182,12 @@ pub fn run(command: Command) -> CliResult {
         Command::Render { .. } => pending::not_landed("render", 7),
         Command::Check { .. } => pending::not_landed("check", 4),
         Command::Ports => ports::run(),
-        Command::Scan { .. } => pending::not_landed("scan", 5),
+        Command::Scan {
+            port,
+            protocol,
+            baud,
+            rig: _,
+        } => scan::run(&port, &protocol, baud.as_deref(), None),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { .. } => pending::not_landed("fit", 6),
         Command::Bench { .. } => pending::not_landed("bench", 4),

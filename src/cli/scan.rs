@@ -1,0 +1,124 @@
+//! `animatron scan --port P --protocol dynamixel|maestro|slcan [--baud B|all]`:
+//! find out what is on a port before writing a rig for it.
+
+use std::path::Path;
+
+use super::{CliResult, Failure};
+use crate::bus::dynamixel::{self, Dynamixel, Timing};
+use crate::bus::maestro::{self, Board, Framing, Maestro};
+
+/// The Dynamixel X-series baud rates (control table item 8, protocols.md §2).
+pub const DYNAMIXEL_BAUDS: [u32; 8] = [
+    9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
+];
+
+pub fn run(port: &str, protocol: &str, baud: Option<&str>, rig_ids: Option<Vec<u8>>) -> CliResult {
+    match protocol {
+        "dynamixel" => dynamixel_scan(port, baud),
+        "maestro" => maestro_scan(port, baud),
+        "slcan" => slcan_scan(port, baud, rig_ids),
+        other => Err(Failure(format!(
+            "unknown protocol `{other}`; expected dynamixel, maestro or slcan"
+        ))),
+    }
+}
+
+fn parse_baud(baud: &str) -> Result<u32, Failure> {
+    baud.parse::<u32>().ok().filter(|&b| b > 0).ok_or_else(|| {
+        Failure(format!(
+            "--baud: expected a baud rate such as 1000000, or `all`, found `{baud}`"
+        ))
+    })
+}
+
+fn dynamixel_scan(port: &str, baud: Option<&str>) -> CliResult {
+    let bauds: Vec<u32> = match baud {
+        None => vec![57_600],
+        Some("all") => DYNAMIXEL_BAUDS.to_vec(),
+        Some(b) => vec![parse_baud(b)?],
+    };
+    let mut total = 0;
+    for b in bauds {
+        let mut dxl = Dynamixel::open(Path::new(port), b, 253, Timing::default())?;
+        println!("{port} at {b} baud:");
+        let mut here = 0;
+        for id in 0..=252u8 {
+            if let Some(f) = dxl.ping(id) {
+                println!(
+                    "  id {:>3}  model {:>5} {:<12} firmware {}",
+                    f.id,
+                    f.model,
+                    dynamixel::model_name(f.model),
+                    f.firmware
+                );
+                here += 1;
+            }
+        }
+        if here == 0 {
+            println!("  nothing answered");
+        }
+        total += here;
+    }
+    println!("{total} servo{} found", if total == 1 { "" } else { "s" });
+    Ok(())
+}
+
+fn maestro_scan(port: &str, baud: Option<&str>) -> CliResult {
+    let b = baud.map(parse_baud).transpose()?.unwrap_or(115_200);
+    // Compact protocol reaches any board on the line; positions of 24
+    // channels cover every model (a smaller board ignores the rest).
+    let mut m = Maestro::open(port, b, Board::Mini24, Framing::Compact)
+        .map_err(|e| Failure(format!("cannot open {port}: {e}")))?;
+    let errors = m
+        .errors()
+        .map_err(|e| Failure(format!("{port}: no Maestro answered Get Errors: {e}")))?;
+    if errors == 0 {
+        println!("{port}: Maestro answered; no errors");
+    } else {
+        let names: Vec<&str> = maestro::error_names(errors).collect();
+        println!(
+            "{port}: Maestro answered; errors 0x{errors:04x}: {}",
+            names.join(", ")
+        );
+    }
+    for ch in 0..24u8 {
+        match m.position(ch) {
+            Ok(p) => println!("  channel {ch:>2}  {:>7.2} µs", p as f64 / 4.0),
+            Err(_) => {
+                println!("  (no channel {ch}: the board has {ch} channels)");
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn slcan_scan(port: &str, baud: Option<&str>, rig_ids: Option<Vec<u8>>) -> CliResult {
+    use crate::bus::can::Slcan;
+    use crate::bus::rmd::{Reply, Rmd};
+    let bitrate = baud.map(parse_baud).transpose()?.unwrap_or(1_000_000);
+    let ids = rig_ids.unwrap_or_else(|| (1..=32).collect());
+    let can = Slcan::open(port, bitrate).map_err(|e| Failure(format!("{port}: {e}")))?;
+    let mut rmd = Rmd::new(can, bitrate);
+    println!("{port}: SLCAN open at {bitrate} bit/s");
+    let mut found = 0;
+    for id in ids {
+        let reply = rmd
+            .status(id)
+            .map_err(|e| Failure(format!("{port}: {e}")))?;
+        if let Some(Reply::Status {
+            temperature_c,
+            voltage_v,
+            errors,
+            ..
+        }) = reply
+        {
+            println!(
+                "  RMD id {id:>2}  {temperature_c} °C  {voltage_v:.1} V  errors 0x{errors:04x}"
+            );
+            found += 1;
+        }
+    }
+    println!("{found} motor{} found", if found == 1 { "" } else { "s" });
+    Ok(())
+}

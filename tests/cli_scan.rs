@@ -1,0 +1,80 @@
+//! `animatron scan` against emulated hardware on a pty, as a user runs it
+//! before writing a rig.
+
+use std::process::Command;
+
+use animatron_sim::maestro::{Maestro, MaestroModel};
+use animatron_sim::{DxlBus, Model, PtyServer};
+
+#[test]
+fn scan_dynamixel_lists_each_id_with_model_and_firmware() {
+    let mut bus = DxlBus::new(1_000_000);
+    bus.add(Model::Xl330M288, 3, 2048);
+    bus.add(Model::Xm430W350, 17, 2048);
+    bus.add(Model::Xl430W250, 200, 2048);
+    let server = PtyServer::start(bus, None).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
+        .args([
+            "scan",
+            "--port",
+            server.path().to_str().unwrap(),
+            "--protocol",
+            "dynamixel",
+            "--baud",
+            "1000000",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("id "))
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    // Model numbers from the e-Manual: XL330-M288 1200, XM430-W350 1020, XL430-W250 1060.
+    assert_eq!(rows.len(), 3, "{text}");
+    assert_eq!(&rows[0][..5], ["id", "3", "model", "1200", "XL330-M288"]);
+    assert_eq!(&rows[1][..5], ["id", "17", "model", "1020", "XM430-W350"]);
+    assert_eq!(&rows[2][..5], ["id", "200", "model", "1060", "XL430-W250"]);
+    assert!(text.contains("3 servos found"));
+}
+
+#[test]
+fn scan_maestro_reports_errors_and_positions() {
+    let server = PtyServer::start(
+        Maestro::new(MaestroModel::Micro6, 115_200, 12, &[6000, 4000, 8000]),
+        None,
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
+        .args([
+            "scan",
+            "--port",
+            server.path().to_str().unwrap(),
+            "--protocol",
+            "maestro",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("Maestro answered; no errors"), "{text}");
+    // Home positions 6000, 4000 and 8000 quarter-µs are 1500, 1000 and 2000 µs.
+    assert!(text.contains("channel  0  1500.00 µs"), "{text}");
+    assert!(text.contains("channel  1  1000.00 µs"));
+    assert!(text.contains("channel  2  2000.00 µs"));
+}
+
+#[test]
+fn scan_with_an_unknown_protocol_says_what_is_expected() {
+    let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
+        .args(["scan", "--port", "/dev/null", "--protocol", "modbus"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        "animatron: unknown protocol `modbus`; expected dynamixel, maestro or slcan\n"
+    );
+}
