@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod check;
 mod inspect;
 mod pending;
 
@@ -178,7 +179,7 @@ pub fn run(command: Command) -> CliResult {
         Command::Synth { .. } => pending::not_landed("synth", 6),
         Command::Play { .. } => pending::not_landed("play", 4),
         Command::Render { .. } => pending::not_landed("render", 7),
-        Command::Check { .. } => pending::not_landed("check", 4),
+        Command::Check { rig } => check::run(&rig),
         Command::Ports => pending::not_landed("ports", 5),
         Command::Scan { .. } => pending::not_landed("scan", 5),
         Command::Replay { .. } => pending::not_landed("replay", 5),

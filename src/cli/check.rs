@@ -1,0 +1,105 @@
+//! `animatron check RIG`: validate a rig and print its channel table.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::{CliResult, Failure};
+use crate::rig::{Rig, Unmasked};
+
+pub fn run(path: &Path) -> CliResult {
+    let rig = Rig::load(path).map_err(|e| Failure(e.to_string()))?;
+    print!("{}", table(&rig));
+    Ok(())
+}
+
+/// The channel table `check` prints: limits in the file's unit and in the
+/// device's native unit, so a user sees what the servo will be sent.
+pub fn table(rig: &Rig) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "rig `{}`: {} channels on {} bus{}",
+        rig.name,
+        rig.channels.len(),
+        rig.buses.len(),
+        if rig.buses.len() == 1 { "" } else { "es" }
+    );
+    for (i, b) in rig.buses.iter().enumerate() {
+        let load = rig.tick_load(i);
+        let at = b.port.as_deref().or(b.interface.as_deref()).unwrap_or("-");
+        let _ = writeln!(
+            out,
+            "  bus `{}`: {} on {at}, {} {}, {} Hz, {} channels, {:.2} ms of the {:.2} ms tick on the wire",
+            b.name,
+            b.kind,
+            b.baud,
+            if b.kind.is_can() && b.kind != crate::rig::BusKind::RmdSlcan {
+                "bit/s"
+            } else {
+                "baud"
+            },
+            b.rate_hz,
+            b.channels.len(),
+            load.seconds * 1e3,
+            1e3 / b.rate_hz
+        );
+    }
+    let _ = writeln!(out);
+    let header = [
+        "channel", "bus", "id", "model", "source", "unit", "min", "neutral", "max", "native",
+        "vmax/s", "amax/s²", "unmasked",
+    ];
+    let mut rows: Vec<Vec<String>> = vec![header.iter().map(|s| s.to_string()).collect()];
+    for c in &rig.channels {
+        let b = &rig.buses[c.bus];
+        let u = |n: f64| format!("{:.1}", c.to_unit(n));
+        let (lo, hi) = if c.to_native.scale >= 0.0 {
+            (c.min, c.max)
+        } else {
+            (c.max, c.min)
+        };
+        rows.push(vec![
+            format!("{}{}", c.name, if c.invert { " (inv)" } else { "" }),
+            b.name.clone(),
+            c.id.to_string(),
+            c.model.name.to_string(),
+            c.source.clone(),
+            c.unit.as_str().to_string(),
+            u(lo),
+            u(c.neutral),
+            u(hi),
+            format!("{:.0}..{:.0} {}", c.min, c.max, b.kind.native_unit()),
+            format!("{:.0}", c.max_velocity / c.to_native.scale.abs()),
+            format!("{:.0}", c.max_acceleration / c.to_native.scale.abs()),
+            match c.unmasked {
+                Unmasked::Hold => "hold".into(),
+                Unmasked::Neutral => "neutral".into(),
+            },
+        ]);
+    }
+    let widths: Vec<usize> = (0..header.len())
+        .map(|i| rows.iter().map(|r| r[i].chars().count()).max().unwrap_or(0))
+        .collect();
+    for r in &rows {
+        let mut line = String::new();
+        for (i, cell) in r.iter().enumerate() {
+            let pad = widths[i] - cell.chars().count();
+            line.push_str(cell);
+            if i + 1 < r.len() {
+                line.push_str(&" ".repeat(pad + 2));
+            }
+        }
+        let _ = writeln!(out, "{}", line.trim_end());
+    }
+    let _ = writeln!(
+        out,
+        "\nsafety: watchdog {} ms, stop within {:.1} s, then {}",
+        rig.safety.watchdog.as_millis(),
+        rig.safety.stop_timeout.as_secs_f64(),
+        match rig.safety.after_stop {
+            crate::rig::AfterStop::TorqueOff => "torque off",
+            crate::rig::AfterStop::Hold => "hold",
+        }
+    );
+    out
+}

@@ -1,0 +1,416 @@
+//! What the rig knows of the hardware it maps onto: each bus kind's native
+//! position unit, how degrees and microseconds convert into it, how fast each
+//! servo model can turn, and how many bytes (or bits) one control tick puts on
+//! the wire. Validation uses these to reject a rig the hardware cannot follow;
+//! the loop uses the conversions once, when the maps are compiled.
+//!
+//! Sources: ../shared/reference/protocols.md (Dynamixel resolution 4096/rev,
+//! packet layout, Return Delay Time unit; Maestro quarter-µs targets),
+//! ../shared/reference/crates.md §2 (sync write 14+5N, sync read
+//! (14+N)+15N bytes at 10 bits per byte), animatronics-prior-art.md §9.
+
+use std::fmt;
+
+/// The kind of bus, as a rig file names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BusKind {
+    /// Dynamixel Protocol 2.0 (X series) over a half-duplex serial line.
+    Dynamixel,
+    /// Pololu Maestro (Pololu protocol with a device number) over serial.
+    Maestro,
+    /// MyActuator RMD over a SocketCAN interface.
+    RmdSocketcan,
+    /// MyActuator RMD through an SLCAN (Lawicel ASCII) serial adapter.
+    RmdSlcan,
+}
+
+impl BusKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BusKind::Dynamixel => "dynamixel",
+            BusKind::Maestro => "maestro",
+            BusKind::RmdSocketcan => "rmd-socketcan",
+            BusKind::RmdSlcan => "rmd-slcan",
+        }
+    }
+
+    /// The device's native position unit, for tables and messages.
+    pub fn native_unit(self) -> &'static str {
+        match self {
+            BusKind::Dynamixel => "tick",
+            BusKind::Maestro => "qus",
+            BusKind::RmdSocketcan | BusKind::RmdSlcan => "cdeg",
+        }
+    }
+
+    /// Range of a device id (Dynamixel id, Maestro channel, RMD motor id).
+    pub fn id_range(self) -> (u32, u32) {
+        match self {
+            // Valid Dynamixel ids are 0-252 (protocols.md 1.4).
+            BusKind::Dynamixel => (0, 252),
+            // The largest Maestro has 24 channels.
+            BusKind::Maestro => (0, 23),
+            // RMD request ids are 0x140 + id, id 1-32 (prior-art §9.3).
+            BusKind::RmdSocketcan | BusKind::RmdSlcan => (1, 32),
+        }
+    }
+
+    /// Range a native position may take on the device.
+    pub fn native_range(self) -> (f64, f64) {
+        match self {
+            // Position mode: one turn, 0..=4095 (protocols.md §2).
+            BusKind::Dynamixel => (0.0, 4095.0),
+            // A 14-bit target in quarter-µs; 0 means "no pulses", so a
+            // position starts above it.
+            BusKind::Maestro => (1.0, 16383.0),
+            // 0xA4 takes an i32 in 0.01°; a face never needs more than a
+            // few turns, and ±36000 keeps a typo from asking for 100 turns.
+            BusKind::RmdSocketcan | BusKind::RmdSlcan => (-36000.0, 36000.0),
+        }
+    }
+
+    pub fn is_can(self) -> bool {
+        matches!(self, BusKind::RmdSocketcan | BusKind::RmdSlcan)
+    }
+
+    /// Default baud (serial) or bitrate (CAN).
+    pub fn default_baud(self) -> u32 {
+        match self {
+            BusKind::Dynamixel => 1_000_000,
+            BusKind::Maestro => 115_200,
+            BusKind::RmdSlcan => 115_200,
+            BusKind::RmdSocketcan => 1_000_000,
+        }
+    }
+}
+
+impl fmt::Display for BusKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A servo model the rig can check velocities against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoModel {
+    pub name: &'static str,
+    pub kind: BusKind,
+    /// Fastest the output turns, in degrees per second.
+    pub max_deg_s: f64,
+    /// Where the figure comes from.
+    pub source: &'static str,
+}
+
+/// Models known to validation. Dynamixel speeds are the e-Manual no-load
+/// speeds (the same figures animatron-sim's physics uses); the hobby and RMD
+/// figures are typical datasheet values and are marked so.
+pub const MODELS: &[ServoModel] = &[
+    ServoModel {
+        name: "XL330-M288",
+        kind: BusKind::Dynamixel,
+        max_deg_s: 103.0 * 6.0,
+        source: "e-Manual no-load speed 103 rpm at 5 V",
+    },
+    ServoModel {
+        name: "XL430-W250",
+        kind: BusKind::Dynamixel,
+        max_deg_s: 57.0 * 6.0,
+        source: "e-Manual no-load speed 57 rpm at 11.1 V",
+    },
+    ServoModel {
+        name: "XM430-W350",
+        kind: BusKind::Dynamixel,
+        max_deg_s: 46.0 * 6.0,
+        source: "e-Manual no-load speed 46 rpm at 12 V",
+    },
+    ServoModel {
+        name: "hobby-standard",
+        kind: BusKind::Maestro,
+        // 0.19 s per 60° at 4.8 V, a standard analog servo [RECALLED - UNVERIFIED].
+        max_deg_s: 60.0 / 0.19,
+        source: "standard hobby servo, 0.19 s/60° at 4.8 V [recalled, unverified]",
+    },
+    ServoModel {
+        name: "hobby-fast",
+        kind: BusKind::Maestro,
+        max_deg_s: 60.0 / 0.10,
+        source: "fast digital hobby servo, 0.10 s/60° [recalled, unverified]",
+    },
+    ServoModel {
+        name: "RMD-X8",
+        kind: BusKind::RmdSocketcan,
+        // Output speed of the geared X8 [RECALLED - UNVERIFIED].
+        max_deg_s: 190.0 * 6.0,
+        source: "RMD-X8 output about 190 rpm [recalled, unverified]",
+    },
+    ServoModel {
+        name: "RMD-X6",
+        kind: BusKind::RmdSocketcan,
+        max_deg_s: 190.0 * 6.0,
+        source: "RMD-X6 output about 190 rpm [recalled, unverified]",
+    },
+];
+
+/// The default model for a bus kind when a rig names none.
+pub fn default_model(kind: BusKind) -> &'static ServoModel {
+    let name = match kind {
+        BusKind::Dynamixel => "XL330-M288",
+        BusKind::Maestro => "hobby-standard",
+        BusKind::RmdSocketcan | BusKind::RmdSlcan => "RMD-X8",
+    };
+    MODELS
+        .iter()
+        .find(|m| m.name == name)
+        .expect("default model listed")
+}
+
+/// Look a model up for a bus kind (RMD models serve both CAN transports).
+pub fn model(kind: BusKind, name: &str) -> Option<&'static ServoModel> {
+    MODELS.iter().find(|m| {
+        m.name.eq_ignore_ascii_case(name) && (m.kind == kind || (m.kind.is_can() && kind.is_can()))
+    })
+}
+
+/// Names of the models usable on a bus kind, for error messages.
+pub fn model_names(kind: BusKind) -> Vec<&'static str> {
+    MODELS
+        .iter()
+        .filter(|m| m.kind == kind || (m.kind.is_can() && kind.is_can()))
+        .map(|m| m.name)
+        .collect()
+}
+
+/// The unit a channel states its limits, neutral and map outputs in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unit {
+    /// Degrees of output rotation; 0° is the device's centre.
+    Deg,
+    /// Pulse width in µs (Maestro only).
+    Us,
+    /// The device's own unit (Dynamixel tick, Maestro quarter-µs, RMD 0.01°).
+    Native,
+}
+
+impl Unit {
+    pub fn parse(text: &str) -> Option<Unit> {
+        match text {
+            "deg" => Some(Unit::Deg),
+            "us" => Some(Unit::Us),
+            "native" | "tick" | "qus" | "cdeg" => Some(Unit::Native),
+            _ => None,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Unit::Deg => "deg",
+            Unit::Us => "us",
+            Unit::Native => "native",
+        }
+    }
+}
+
+/// An affine conversion `native = scale * value + offset`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Affine {
+    pub scale: f64,
+    pub offset: f64,
+}
+
+impl Affine {
+    pub const IDENTITY: Affine = Affine {
+        scale: 1.0,
+        offset: 0.0,
+    };
+
+    #[inline]
+    pub fn apply(&self, v: f64) -> f64 {
+        self.scale * v + self.offset
+    }
+
+    #[inline]
+    pub fn invert(&self, native: f64) -> f64 {
+        (native - self.offset) / self.scale
+    }
+}
+
+/// Hobby servo pulse calibration: the pulse at 0° and µs per degree. The
+/// defaults (1500 µs centre, 1000 µs per 90°) are the usual R/C convention.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pulse {
+    pub center_us: f64,
+    pub us_per_deg: f64,
+}
+
+impl Default for Pulse {
+    fn default() -> Self {
+        Pulse {
+            center_us: 1500.0,
+            us_per_deg: 1000.0 / 90.0,
+        }
+    }
+}
+
+/// How a channel unit becomes the device's native unit, or `None` when the
+/// unit makes no sense on that bus (µs on a Dynamixel).
+pub fn conversion(kind: BusKind, unit: Unit, pulse: Pulse) -> Option<Affine> {
+    match (kind, unit) {
+        (_, Unit::Native) => Some(Affine::IDENTITY),
+        // 4096 ticks per turn, centre at 2048 (protocols.md §2 Resolution).
+        (BusKind::Dynamixel, Unit::Deg) => Some(Affine {
+            scale: 4096.0 / 360.0,
+            offset: 2048.0,
+        }),
+        (BusKind::Dynamixel, Unit::Us) => None,
+        // Targets are in quarter-µs (protocols.md §5).
+        (BusKind::Maestro, Unit::Us) => Some(Affine {
+            scale: 4.0,
+            offset: 0.0,
+        }),
+        (BusKind::Maestro, Unit::Deg) => Some(Affine {
+            scale: 4.0 * pulse.us_per_deg,
+            offset: 4.0 * pulse.center_us,
+        }),
+        // 0xA4 angles are in 0.01° (prior-art §9.3).
+        (BusKind::RmdSocketcan | BusKind::RmdSlcan, Unit::Deg) => Some(Affine {
+            scale: 100.0,
+            offset: 0.0,
+        }),
+        (BusKind::RmdSocketcan | BusKind::RmdSlcan, Unit::Us) => None,
+    }
+}
+
+/// Native units per degree of output rotation (for velocity checks).
+pub fn native_per_deg(kind: BusKind, pulse: Pulse) -> f64 {
+    match kind {
+        BusKind::Dynamixel => 4096.0 / 360.0,
+        BusKind::Maestro => 4.0 * pulse.us_per_deg,
+        BusKind::RmdSocketcan | BusKind::RmdSlcan => 100.0,
+    }
+}
+
+/// What one control tick costs on a bus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickLoad {
+    /// Bytes (serial) or frames (CAN) sent per tick.
+    pub out: usize,
+    /// Bytes (serial) or frames (CAN) received per tick.
+    pub back: usize,
+    /// Time on the wire per tick, in seconds, including device reply delays.
+    pub seconds: f64,
+}
+
+/// Bits a standard CAN data frame with 8 bytes takes, with worst-case bit
+/// stuffing: 111 bits of frame and interframe space plus 24 stuff bits.
+pub const CAN_FRAME_BITS: f64 = 135.0;
+
+/// One SLCAN frame line for a standard 8-byte frame: `t` + 3 id + 1 dlc + 16
+/// data + `\r`.
+pub const SLCAN_FRAME_CHARS: usize = 22;
+
+/// The bus time of one tick for `n` channels. `ids` are the device ids (a
+/// Maestro can batch consecutive channels into one Set Multiple Targets).
+pub fn tick_load(
+    kind: BusKind,
+    baud: u32,
+    n: usize,
+    ids: &[u32],
+    return_delay_us: f64,
+) -> TickLoad {
+    let baud = f64::from(baud.max(1));
+    match kind {
+        BusKind::Dynamixel => {
+            // Sync Write of 4-byte Goal Position: header 10 + addr 2 + len 2 +
+            // N × (id + 4) + CRC 2 = 14 + 5N. Sync Read of 4-byte Present
+            // Position: request 14 + N, each reply 15 bytes, plus each
+            // servo's Return Delay Time (crates.md §2 pitfall 4).
+            let out = 14 + 5 * n + 14 + n;
+            let back = 15 * n;
+            let seconds = (out + back) as f64 * 10.0 / baud + n as f64 * return_delay_us * 1e-6;
+            TickLoad { out, back, seconds }
+        }
+        BusKind::Maestro => {
+            // Pololu protocol: 0xAA, device, command. Consecutive channels go
+            // as one Set Multiple Targets (3 + 2 + 2N bytes); otherwise one
+            // Set Target (3 + 3 bytes) per channel. No feedback is read.
+            let mut sorted: Vec<u32> = ids.to_vec();
+            sorted.sort_unstable();
+            let consecutive = sorted.windows(2).all(|w| w[1] == w[0] + 1);
+            let out = if consecutive && n > 1 {
+                5 + 2 * n
+            } else {
+                6 * n
+            };
+            TickLoad {
+                out,
+                back: 0,
+                seconds: out as f64 * 10.0 / baud,
+            }
+        }
+        BusKind::RmdSocketcan => {
+            // One 0xA4 request and one reply frame per motor.
+            let frames = 2 * n;
+            TickLoad {
+                out: n,
+                back: n,
+                seconds: frames as f64 * CAN_FRAME_BITS / baud,
+            }
+        }
+        BusKind::RmdSlcan => {
+            // The serial side carries each frame as an ASCII line both ways;
+            // the CAN side is checked separately with the bitrate.
+            let chars = 2 * n * SLCAN_FRAME_CHARS;
+            TickLoad {
+                out: n * SLCAN_FRAME_CHARS,
+                back: n * SLCAN_FRAME_CHARS,
+                seconds: chars as f64 * 10.0 / baud,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dynamixel_degrees_to_ticks() {
+        let c = conversion(BusKind::Dynamixel, Unit::Deg, Pulse::default()).unwrap();
+        assert_eq!(c.apply(0.0), 2048.0);
+        // A quarter turn is 1024 ticks.
+        assert_eq!(c.apply(90.0), 3072.0);
+        assert_eq!(c.invert(1024.0), -90.0);
+    }
+
+    #[test]
+    fn maestro_pulses_in_quarter_microseconds() {
+        let us = conversion(BusKind::Maestro, Unit::Us, Pulse::default()).unwrap();
+        // 1500 µs is 6000 quarter-µs (protocols.md §5 example).
+        assert_eq!(us.apply(1500.0), 6000.0);
+        let deg = conversion(BusKind::Maestro, Unit::Deg, Pulse::default()).unwrap();
+        // +90° is 2500 µs with the default 1000 µs per 90°.
+        assert!((deg.apply(90.0) - 10000.0).abs() < 1e-9);
+        assert!(conversion(BusKind::Dynamixel, Unit::Us, Pulse::default()).is_none());
+    }
+
+    #[test]
+    fn dynamixel_tick_load_matches_hand_count() {
+        // 12 servos at 1 Mbaud, RDT 0: sync write 74 B, sync read 26 + 180 B
+        // = 280 B = 2.8 ms (crates.md §2 gives 74 B and 206 B).
+        let l = tick_load(BusKind::Dynamixel, 1_000_000, 12, &[], 0.0);
+        assert_eq!(l.out + l.back, 74 + 206);
+        assert!((l.seconds - 0.00280).abs() < 1e-9);
+        // The default RDT of 500 µs adds 6 ms.
+        let l = tick_load(BusKind::Dynamixel, 1_000_000, 12, &[], 500.0);
+        assert!((l.seconds - 0.00880).abs() < 1e-9);
+    }
+
+    #[test]
+    fn maestro_batches_consecutive_channels() {
+        let l = tick_load(BusKind::Maestro, 115_200, 3, &[0, 1, 2], 0.0);
+        assert_eq!(l.out, 11);
+        let l = tick_load(BusKind::Maestro, 115_200, 3, &[0, 2, 5], 0.0);
+        assert_eq!(l.out, 18);
+    }
+}
