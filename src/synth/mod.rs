@@ -18,7 +18,9 @@
 //! - [`fit`]: ADSR phases fitted to measured curves (the paper's §3.1).
 
 pub mod emotion;
+pub mod envelope;
 pub mod expression;
+pub mod expressivity;
 pub mod rng;
 
 use crate::mpeg4::UnknownName;
