@@ -140,7 +140,9 @@ fn malformed_files_name_file_line_column() {
     );
     let o = animatron(&["inspect", "Cargo.toml"]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("expected a .fap or .bap file"));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("expected a .fap or .bap file, or a capture")
+    );
 }
 
 #[test]
@@ -158,4 +160,33 @@ fn help_lists_every_command_of_the_design() {
             "{cmd} missing from:\n{out}"
         );
     }
+}
+
+#[test]
+fn capture_file() {
+    // Written by hand: a ping of id 1 (10 bytes) and its 14-byte status, then
+    // a 10-byte sync write 9.9 ms later, at 1 Mbaud. 34 bytes · 10 bits =
+    // 340 µs of a 10 ms capture: 3.4 % busy.
+    let dir = std::env::temp_dir().join(format!("animatron-cap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("ping.cap");
+    std::fs::write(
+        &path,
+        "# animatron-sim serial capture v1\nbaud 1000000\n0.000100000 > FFFFFD0001030001194E\n\
+         0.000400000 < FFFFFD000107005500060426655D\n0.010100000 > FFFFFD00FE0900837400\n",
+    )
+    .unwrap();
+    let o = animatron(&["inspect", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{o:?}");
+    let out = stdout(&o);
+    assert!(
+        out.contains("kind:     serial capture at 1000000 baud"),
+        "{out}"
+    );
+    assert!(out.contains("duration: 0.010 s"));
+    assert!(out.contains("requests: 2 (20 bytes)"));
+    assert!(out.contains("replies:  1 (14 bytes)"));
+    assert!(out.contains("line:     3.4 % busy"));
+    assert!(out.contains("  sync write   1"));
+    std::fs::remove_dir_all(&dir).unwrap();
 }

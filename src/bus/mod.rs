@@ -2,6 +2,7 @@
 //! turning channel targets into bytes on a port. Lands with issue 5.
 
 pub mod can;
+pub mod capture;
 pub mod dynamixel;
 pub mod maestro;
 pub mod ports;

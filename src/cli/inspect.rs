@@ -15,16 +15,42 @@ pub fn run(path: &Path) -> CliResult {
 
 /// The whole report as text (warnings go to stderr as they are found).
 pub fn describe(path: &Path) -> Result<String, Failure> {
-    let kind = Kind::from_path(path).ok_or_else(|| {
-        Failure(format!(
-            "{}: expected a .fap or .bap file (the extension tells which)",
-            path.display()
-        ))
-    })?;
+    let Some(kind) = Kind::from_path(path) else {
+        return capture(path);
+    };
     Ok(match kind {
         Kind::Fap => report(path, "FAP", &file::read_fap(path)?, false),
         Kind::Bap => report(path, "BAP", &file::read_bap(path)?, true),
     })
+}
+
+/// A file that is not .fap/.bap: a capture, if its first line says so.
+fn capture(path: &Path) -> Result<String, Failure> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    if !text.starts_with("# animatron-sim serial capture") {
+        return Err(Failure(format!(
+            "{}: expected a .fap or .bap file, or a capture starting `# animatron-sim serial capture v1`",
+            path.display()
+        )));
+    }
+    let c = animatron_sim::capture::Capture::parse(&text)
+        .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    let s = crate::bus::capture::summarise(&c);
+    let mut out = String::new();
+    let _ = writeln!(out, "file:     {}", path.display());
+    let _ = writeln!(out, "kind:     serial capture at {} baud", s.baud);
+    let _ = writeln!(out, "duration: {:.3} s", s.duration_s);
+    let _ = writeln!(out, "requests: {} ({} bytes)", s.requests, s.request_bytes);
+    let _ = writeln!(out, "replies:  {} ({} bytes)", s.replies, s.reply_bytes);
+    let _ = writeln!(out, "line:     {:.1} % busy", s.line_load * 100.0);
+    if !s.dynamixel.is_empty() {
+        let _ = writeln!(out, "Dynamixel packets:");
+        for (name, n) in &s.dynamixel {
+            let _ = writeln!(out, "  {name:<12} {n}");
+        }
+    }
+    Ok(out)
 }
 
 fn report<const N: usize>(path: &Path, kind: &str, p: &Parsed<N>, degrees: bool) -> String {

@@ -1,0 +1,143 @@
+//! What a capture file holds, for `animatron inspect`: the traffic a run put
+//! on the wire, recorded in animatron-sim's capture format (the format
+//! itself is defined there, once, so recorder and replayer agree).
+
+use animatron_sim::capture::{Capture, Dir};
+
+/// Totals of one capture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaptureSummary {
+    pub baud: u32,
+    pub duration_s: f64,
+    pub requests: usize,
+    pub replies: usize,
+    pub request_bytes: usize,
+    pub reply_bytes: usize,
+    /// Share of the time the line was busy (both directions, 10 bits a byte).
+    pub line_load: f64,
+    /// Dynamixel Protocol 2.0 packets by instruction, when the traffic is Dynamixel.
+    pub dynamixel: Vec<(&'static str, usize)>,
+}
+
+fn instruction_name(code: u8) -> &'static str {
+    match code {
+        0x01 => "ping",
+        0x02 => "read",
+        0x03 => "write",
+        0x04 => "reg write",
+        0x05 => "action",
+        0x06 => "factory reset",
+        0x08 => "reboot",
+        0x10 => "clear",
+        0x55 => "status",
+        0x82 => "sync read",
+        0x83 => "sync write",
+        0x92 => "bulk read",
+        0x93 => "bulk write",
+        _ => "other",
+    }
+}
+
+pub fn summarise(c: &Capture) -> CaptureSummary {
+    let mut s = CaptureSummary {
+        baud: c.baud,
+        duration_s: 0.0,
+        requests: 0,
+        replies: 0,
+        request_bytes: 0,
+        reply_bytes: 0,
+        line_load: 0.0,
+        dynamixel: Vec::new(),
+    };
+    let first = c.records.first().map_or(0, |r| r.t);
+    let last = c.records.last().map_or(0, |r| r.t);
+    s.duration_s = (last.saturating_sub(first)) as f64 * 1e-9;
+    let mut counts: Vec<(&'static str, usize)> = Vec::new();
+    let mut prev: Option<Dir> = None;
+    for r in &c.records {
+        // Consecutive records in one direction are one message split by the transport.
+        let new_message = prev != Some(r.dir);
+        prev = Some(r.dir);
+        match r.dir {
+            Dir::ToDevice => {
+                s.request_bytes += r.bytes.len();
+                s.requests += usize::from(new_message);
+            }
+            Dir::ToClient => {
+                s.reply_bytes += r.bytes.len();
+                s.replies += usize::from(new_message);
+            }
+        }
+        // Count every Protocol 2.0 header in the chunk.
+        let b = &r.bytes;
+        let mut i = 0;
+        while i + 8 <= b.len() {
+            if b[i..i + 4] == [0xFF, 0xFF, 0xFD, 0x00] {
+                let name = instruction_name(b[i + 7]);
+                match counts.iter_mut().find(|(n, _)| *n == name) {
+                    Some(e) => e.1 += 1,
+                    None => counts.push((name, 1)),
+                }
+                i += 8;
+            } else {
+                i += 1;
+            }
+        }
+    }
+    if s.duration_s > 0.0 && s.baud > 0 {
+        s.line_load =
+            (s.request_bytes + s.reply_bytes) as f64 * 10.0 / s.baud as f64 / s.duration_s;
+    }
+    counts.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    s.dynamixel = counts;
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use animatron_sim::capture::Record;
+
+    #[test]
+    fn counts_messages_bytes_and_instructions() {
+        // A ping of id 1 and its status reply, then a sync write split in two
+        // chunks by the transport, over 0.01 s at 1 Mbaud.
+        let ping = vec![0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x03, 0x00, 0x01, 0x19, 0x4E];
+        let status = vec![
+            0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x07, 0x00, 0x55, 0x00, 0x06, 0x04, 0x26, 0x65, 0x5D,
+        ];
+        let sw = vec![0xFF, 0xFF, 0xFD, 0x00, 0xFE, 0x09, 0x00, 0x83, 0x74, 0x00];
+        let c = Capture {
+            baud: 1_000_000,
+            records: vec![
+                Record {
+                    t: 0,
+                    dir: Dir::ToDevice,
+                    bytes: ping,
+                },
+                Record {
+                    t: 200_000,
+                    dir: Dir::ToClient,
+                    bytes: status,
+                },
+                Record {
+                    t: 5_000_000,
+                    dir: Dir::ToDevice,
+                    bytes: sw,
+                },
+                Record {
+                    t: 10_000_000,
+                    dir: Dir::ToDevice,
+                    bytes: vec![0x04, 0x00, 0x01],
+                },
+            ],
+        };
+        let s = summarise(&c);
+        assert_eq!((s.requests, s.replies), (2, 1));
+        assert_eq!((s.request_bytes, s.reply_bytes), (23, 14));
+        assert!((s.duration_s - 0.01).abs() < 1e-12);
+        // 37 bytes · 10 bits / 1 Mbaud = 370 µs of 10 ms.
+        assert!((s.line_load - 0.037).abs() < 1e-9);
+        assert_eq!(s.dynamixel, [("ping", 1), ("status", 1), ("sync write", 1)]);
+    }
+}
