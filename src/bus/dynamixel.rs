@@ -166,6 +166,9 @@ impl Default for Timing {
 
 type Client = dynamixel2::Bus<Vec<u8>, Vec<u8>>;
 
+/// How long start-up waits for each Ping beyond the wire time.
+const START_MARGIN: Duration = Duration::from_millis(30);
+
 /// One Dynamixel bus, owned by its bus thread.
 pub struct Dynamixel {
     client: Client,
@@ -176,6 +179,10 @@ pub struct Dynamixel {
     goals: Vec<SyncWriteData<[u8; 4]>>,
     /// Ids to Sync Read (the servos answering), reused.
     read_ids: Vec<u8>,
+    /// When the bytes written so far will have left the wire: a write
+    /// returns once the bytes are queued, and replies to a read queue behind
+    /// them, so read deadlines count from here.
+    line_free: Instant,
 }
 
 /// Seconds a packet of `bytes` takes on the wire at 8N1.
@@ -227,6 +234,7 @@ impl Dynamixel {
             slots: Vec::with_capacity(servos),
             goals: Vec::with_capacity(servos),
             read_ids: Vec::with_capacity(servos),
+            line_free: Instant::now(),
         })
     }
 
@@ -234,12 +242,14 @@ impl Dynamixel {
         self.baud
     }
 
-    /// Ping one id with a short deadline instead of the crate's 34 ms.
-    pub fn ping(&mut self, id: u8) -> Option<Found> {
+    /// Ping one id, waiting the wire time of the exchange, the longest
+    /// Return Delay Time a servo may still have (it is set only after the
+    /// ping), and `margin` — instead of the crate's fixed 34 ms.
+    pub fn ping_within(&mut self, id: u8, margin: Duration) -> Option<Found> {
         let deadline = Instant::now()
             + wire_time(10 + status_len(3), self.baud)
-            + Duration::from_micros(2 * 254 + 100)
-            + self.timing.margin;
+            + Duration::from_micros(2 * 254)
+            + margin;
         self.client
             .write_instruction(id, instruction_id::PING, 0, |_| {})
             .ok()?;
@@ -250,6 +260,12 @@ impl Dynamixel {
             model: u16::from_le_bytes([p[0], p[1]]),
             firmware: p[2],
         })
+    }
+
+    /// Ping with the feedback margin: what the loop uses to probe a servo
+    /// that went silent, where every millisecond is taken from a tick.
+    pub fn ping(&mut self, id: u8) -> Option<Found> {
+        self.ping_within(id, self.timing.margin)
     }
 
     fn write_u8(
@@ -289,7 +305,13 @@ impl Dynamixel {
         let mut missing = Vec::new();
         self.slots.clear();
         for s in servos {
-            match self.ping(s.id).or_else(|| self.ping(s.id)) {
+            // Start-up is not on the clock: a loaded machine or a slow USB
+            // adapter gets time to answer, so no servo is reported missing
+            // only because its reply was late.
+            match self
+                .ping_within(s.id, START_MARGIN)
+                .or_else(|| self.ping_within(s.id, START_MARGIN))
+            {
                 Some(f) => found.push(f),
                 None => missing.push(s.id),
             }
@@ -412,10 +434,11 @@ impl Dynamixel {
         )?;
         let per_reply = wire_time(status_len(FEEDBACK_LEN as usize), self.baud)
             + Duration::from_micros(2 * self.timing.return_delay as u64);
-        let deadline = Instant::now()
+        let deadline = Instant::now().max(self.line_free)
             + wire_time(sync_read_len(n), self.baud)
             + per_reply * n as u32
             + self.timing.margin;
+        self.line_free = deadline - self.timing.margin;
         for s in self.slots.iter_mut() {
             if s.misses < 3 {
                 s.misses += 1; // cleared below when its reply arrives

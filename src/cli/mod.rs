@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench_bus;
 mod check;
 pub mod inspect;
 mod pending;
@@ -191,6 +192,7 @@ pub fn run(command: Command) -> CliResult {
         } => scan::run(&port, &protocol, baud.as_deref(), None),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { .. } => pending::not_landed("fit", 6),
+        Command::Bench { what } if what == "bus" => bench_bus::run(),
         Command::Bench { .. } => pending::not_landed("bench", 4),
     }
 }

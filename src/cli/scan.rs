@@ -43,7 +43,7 @@ fn dynamixel_scan(port: &str, baud: Option<&str>) -> CliResult {
         println!("{port} at {b} baud:");
         let mut here = 0;
         for id in 0..=252u8 {
-            if let Some(f) = dxl.ping(id) {
+            if let Some(f) = dxl.ping_within(id, std::time::Duration::from_millis(3)) {
                 println!(
                     "  id {:>3}  model {:>5} {:<12} firmware {}",
                     f.id,
