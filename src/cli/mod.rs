@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 mod check;
 mod inspect;
 mod pending;
+mod play;
 
 /// An error on its way to the user: already worded, printed once by `main`.
 pub struct Failure(pub String);
@@ -177,7 +178,23 @@ pub fn run(command: Command) -> CliResult {
         Command::Inspect { file } => inspect::run(&file),
         Command::Demo { .. } => pending::not_landed("demo", 7),
         Command::Synth { .. } => pending::not_landed("synth", 6),
-        Command::Play { .. } => pending::not_landed("play", 4),
+        Command::Play {
+            input,
+            rig,
+            bus,
+            record,
+            report,
+            duration,
+            sim_clock,
+        } => play::run(play::Args {
+            input,
+            rig,
+            bus,
+            record,
+            report,
+            duration,
+            sim_clock,
+        }),
         Command::Render { .. } => pending::not_landed("render", 7),
         Command::Check { rig } => check::run(&rig),
         Command::Ports => pending::not_landed("ports", 5),

@@ -1,0 +1,180 @@
+//! `animatron play INPUT --rig RIG [--bus sim] [--record FILE] [--report DIR]
+//! [--duration S] [--sim-clock]`: play a .fap/.bap file on a rig.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::{CliResult, Failure};
+use crate::bus::{Bus, sim};
+use crate::control::clock::{self, Clock, SimClock};
+use crate::control::{Input, RunControl, RunOptions, RunReport, Sampler, Timeline, rt, signal};
+use crate::mpeg4::file::{self, Kind};
+use crate::rig::{BusKind, Rig};
+
+pub struct Args {
+    pub input: PathBuf,
+    pub rig: PathBuf,
+    pub bus: Option<String>,
+    pub record: Option<PathBuf>,
+    pub report: Option<PathBuf>,
+    pub duration: Option<f64>,
+    pub sim_clock: bool,
+}
+
+/// Read a .fap or .bap file into a timeline, printing what the reader
+/// tolerated.
+pub fn read_input(path: &Path) -> Result<Timeline, Failure> {
+    let kind = Kind::from_path(path).ok_or_else(|| {
+        Failure(format!(
+            "{}: expected a .fap or .bap file (the extension says which)",
+            path.display()
+        ))
+    })?;
+    Ok(match kind {
+        Kind::Fap => {
+            let p = file::read_fap(path)?;
+            for w in &p.warnings {
+                eprintln!("{w}");
+            }
+            Timeline::from_fap(p.sequence)
+        }
+        Kind::Bap => {
+            let p = file::read_bap(path)?;
+            for w in &p.warnings {
+                eprintln!("{w}");
+            }
+            Timeline::from_bap(p.sequence)
+        }
+    })
+}
+
+/// The capture file of one bus: FILE itself for a one-bus rig, else
+/// FILE with the bus name before the extension.
+pub fn record_path(base: &Path, rig: &Rig, bus: usize) -> PathBuf {
+    if rig.buses.len() == 1 {
+        return base.to_path_buf();
+    }
+    let stem = base
+        .file_stem()
+        .map_or("capture".into(), |s| s.to_string_lossy());
+    let name = match base.extension() {
+        Some(e) => format!("{stem}.{}.{}", rig.buses[bus].name, e.to_string_lossy()),
+        None => format!("{stem}.{}", rig.buses[bus].name),
+    };
+    base.with_file_name(name)
+}
+
+pub fn run(args: Args) -> CliResult {
+    let rig = Rig::load(&args.rig).map_err(|e| Failure(e.to_string()))?;
+    let timeline = read_input(&args.input)?;
+    match args.bus.as_deref() {
+        Some("sim") => {}
+        Some(other) => {
+            return Err(Failure(format!(
+                "unknown --bus `{other}`; the only replacement bus is `sim`"
+            )));
+        }
+        None => {
+            return Err(Failure(
+                "playing on hardware needs the serial and CAN backends, which land with issue 5; use --bus sim to run on the simulator"
+                    .into(),
+            ));
+        }
+    }
+    if let Some(b) = rig.buses.iter().find(|b| b.kind != BusKind::Dynamixel) {
+        return Err(Failure(format!(
+            "bus `{}` is a {} bus: `play --bus sim` emulates Dynamixel buses so far; Maestro and RMD emulation lands with issue 5",
+            b.name, b.kind
+        )));
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(Failure(format!(
+            "--duration must be a positive number of seconds, found {d}"
+        )));
+    }
+    let sampler = Arc::new(Sampler::new(&timeline, &rig.params));
+    let options = RunOptions {
+        duration: args.duration,
+        realtime: !args.sim_clock,
+        series: true,
+        input_name: args.input.display().to_string(),
+    };
+    let report = if args.sim_clock {
+        let clocks: Vec<SimClock> = rig.buses.iter().map(|_| SimClock::new()).collect();
+        go(&rig, &args, sampler, clocks, &options)?
+    } else {
+        if let Err(w) = rt::lock_memory() {
+            eprintln!("animatron: warning: {w}");
+        }
+        let c = clock::monotonic();
+        let clocks = rig.buses.iter().map(|_| c.clone()).collect();
+        go(&rig, &args, sampler, clocks, &options)?
+    };
+    for b in &report.buses {
+        if b.scheduling.contains("refused") {
+            eprintln!("animatron: warning: bus `{}`: {}", b.name, b.scheduling);
+        }
+    }
+    print!("{}", report.summary());
+    if let Some(dir) = &args.report {
+        std::fs::create_dir_all(dir).map_err(|e| Failure(format!("{}: {e}", dir.display())))?;
+        let path = dir.join("report.json");
+        std::fs::write(&path, report.to_json())
+            .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+        println!("report: {}", path.display());
+    }
+    if let Some(b) = report.buses.iter().find(|b| b.ended.starts_with("gave up")) {
+        return Err(Failure(format!(
+            "bus `{}`: {}{}",
+            b.name,
+            b.ended,
+            b.first_error
+                .as_ref()
+                .map_or(String::new(), |e| format!(" ({e})"))
+        )));
+    }
+    Ok(())
+}
+
+fn go<C: Clock>(
+    rig: &Rig,
+    args: &Args,
+    sampler: Arc<Sampler>,
+    clocks: Vec<C>,
+    options: &RunOptions,
+) -> Result<RunReport, Failure> {
+    let mut backends: Vec<Box<dyn Bus>> = Vec::new();
+    for (i, clock) in clocks.iter().enumerate() {
+        let sink: Option<Box<dyn Write + Send>> = match &args.record {
+            Some(base) => {
+                let path = record_path(base, rig, i);
+                let f =
+                    File::create(&path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+                Some(Box::new(std::io::BufWriter::new(f)))
+            }
+            None => None,
+        };
+        backends.push(Box::new(sim::dynamixel(rig, i, clock.clone(), sink)?));
+    }
+    signal::install();
+    let control = RunControl::new();
+    let seen = signal::count();
+    let report = crate::control::run(
+        rig,
+        Input::Timeline(sampler),
+        backends,
+        clocks,
+        control,
+        options,
+        |c| match signal::count() - seen {
+            0 => {}
+            1 => c.stop(),
+            _ => c.abort(),
+        },
+    )?;
+    Ok(report)
+}

@@ -1,0 +1,23 @@
+//! Time for the loop: the monotonic clock for real runs, a simulated clock
+//! for tests and `--sim-clock`.
+//!
+//! The trait is animatron-sim's, so one clock drives both the loop and the
+//! emulator's wire model: on a [`SimClock`] the loop's "sleep until the next
+//! deadline" and the byte link's "wait for the reply" both just move time
+//! forward, which is what makes a 60 s run finish in milliseconds and repeat
+//! bit for bit.
+
+use std::time::Duration;
+
+pub use animatron_sim::clock::{Clock, MS, Nanos, RealClock, SEC, SimClock, US};
+
+/// How long before a deadline the loop stops sleeping and spins. The kernel
+/// wakes a sleeper tens to hundreds of µs late on a shared machine
+/// (../shared/reference/crates.md §5); spinning the last stretch costs a few
+/// per cent of a core at 100 Hz and removes most of that lateness.
+pub const SPIN: Duration = Duration::from_micros(200);
+
+/// The monotonic clock the real-time loop runs on.
+pub fn monotonic() -> RealClock {
+    RealClock::with_spin(SPIN)
+}

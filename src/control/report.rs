@@ -1,0 +1,162 @@
+//! The run report: what a run did, per bus (timing) and per channel
+//! (commanded and achieved positions, limit hits, tracking error).
+//! Serialisable as JSON for scripts and for the plots the renderer draws.
+//! Positions in the series are in the channel's own unit (degrees, µs or
+//! native), as the rig file states them.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::metrics::Stats;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RunReport {
+    pub rig: String,
+    pub input: String,
+    /// `real` or `simulated`.
+    pub clock: String,
+    /// Seconds of input played (from the start to the beginning of the stop).
+    pub played_s: f64,
+    pub buses: Vec<BusReport>,
+    pub channels: Vec<ChannelReport>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BusReport {
+    pub name: String,
+    pub kind: String,
+    pub rate_hz: f64,
+    pub ticks: u64,
+    /// Ticks whose work ran past the next deadline.
+    pub overruns: u64,
+    /// Deadlines skipped after an overrun.
+    pub missed_ticks: u64,
+    pub lateness: Stats,
+    /// Lateness histogram: (µs, count) of the non-empty 1 µs buckets.
+    pub lateness_histogram: Vec<(u32, u32)>,
+    pub write: Stats,
+    pub read: Stats,
+    pub write_errors: u64,
+    pub read_errors: u64,
+    /// The first bus error, if any.
+    pub first_error: Option<String>,
+    /// What the thread got: `SCHED_FIFO 80`, or the warning.
+    pub scheduling: String,
+    /// How the run ended on this bus.
+    pub ended: String,
+    /// Seconds from the stop request to neutral (or the timeout).
+    pub stop_s: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ChannelReport {
+    pub name: String,
+    pub bus: String,
+    pub unit: String,
+    pub min: f64,
+    pub max: f64,
+    pub neutral: f64,
+    pub max_velocity: f64,
+    pub max_acceleration: f64,
+    pub limit_hits: u64,
+    pub velocity_limited: u64,
+    pub acceleration_limited: u64,
+    /// |achieved − previous command|, in the channel's unit.
+    pub tracking_rms: f64,
+    pub tracking_max: f64,
+    pub series: Series,
+}
+
+/// One sample per tick from `t0`, every `dt` seconds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Series {
+    pub t0: f64,
+    pub dt: f64,
+    /// What the loop sent.
+    pub commanded: Vec<f32>,
+    /// What the device reported (NaN where it did not, or has no feedback).
+    pub achieved: Vec<f32>,
+    /// Commanded velocity, unit per second.
+    pub velocity: Vec<f32>,
+}
+
+impl RunReport {
+    /// The summary `play` prints at the end of a run.
+    pub fn summary(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "played {:.2} s of {} on rig `{}` ({} clock)",
+            self.played_s, self.input, self.rig, self.clock
+        );
+        for b in &self.buses {
+            let _ = writeln!(
+                s,
+                "bus `{}` ({}, {} Hz, {}): {} ticks, {} overruns, {} missed; ended: {}{}",
+                b.name,
+                b.kind,
+                b.rate_hz,
+                b.scheduling,
+                b.ticks,
+                b.overruns,
+                b.missed_ticks,
+                b.ended,
+                b.stop_s
+                    .map_or(String::new(), |t| format!(" (stop took {t:.2} s)"))
+            );
+            let _ = writeln!(
+                s,
+                "  lateness p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; write p50 {:.0} µs max {:.0} µs; read p50 {:.0} µs max {:.0} µs; errors {} write, {} read",
+                b.lateness.p50_us,
+                b.lateness.p99_us,
+                b.lateness.max_us,
+                b.write.p50_us,
+                b.write.max_us,
+                b.read.p50_us,
+                b.read.max_us,
+                b.write_errors,
+                b.read_errors
+            );
+            if let Some(e) = &b.first_error {
+                let _ = writeln!(s, "  first error: {e}");
+            }
+        }
+        let w = self
+            .channels
+            .iter()
+            .map(|c| c.name.len())
+            .max()
+            .unwrap_or(7)
+            .max(7);
+        let _ = writeln!(
+            s,
+            "{:<w$}  {:>5}  {:>12}  {:>12}  {:>10}  {:>8}  {:>8}",
+            "channel",
+            "unit",
+            "tracking rms",
+            "tracking max",
+            "limit hits",
+            "v-limited",
+            "a-limited"
+        );
+        for c in &self.channels {
+            let _ = writeln!(
+                s,
+                "{:<w$}  {:>5}  {:>12.3}  {:>12.3}  {:>10}  {:>8}  {:>8}",
+                c.name,
+                c.unit,
+                c.tracking_rms,
+                c.tracking_max,
+                c.limit_hits,
+                c.velocity_limited,
+                c.acceleration_limited
+            );
+        }
+        s
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+    }
+}

@@ -1,0 +1,46 @@
+//! Real-time privileges for a bus thread, taken when the system grants them
+//! and reported when it does not: SCHED_FIFO, locked memory, 1 ns timer
+//! slack (../shared/reference/crates.md §5 measured FIFO with an absolute
+//! sleep and a final spin as the best worst case on a loaded machine).
+
+/// The priority bus threads ask for; below the kernel's own threaded IRQs
+/// (50) would be too low for a servo loop, 80 leaves room above.
+pub const FIFO_PRIORITY: i32 = 80;
+
+/// Make the calling thread a real-time thread. Returns what was granted, or
+/// a warning saying what was not and why.
+pub fn make_realtime() -> Result<&'static str, String> {
+    // SAFETY: prctl with PR_SET_TIMERSLACK takes a plain integer and
+    // touches only the calling thread.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0);
+    }
+    let param = libc::sched_param {
+        sched_priority: FIFO_PRIORITY,
+    };
+    // SAFETY: pthread_self is always valid for the calling thread and
+    // `param` outlives the call.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok("SCHED_FIFO 80")
+    } else {
+        Err(format!(
+            "SCHED_FIFO refused ({}); running at normal priority, expect more jitter (grant CAP_SYS_NICE or an rtprio limit)",
+            std::io::Error::from_raw_os_error(rc)
+        ))
+    }
+}
+
+/// Lock the process's memory so a page fault never stalls a tick.
+pub fn lock_memory() -> Result<(), String> {
+    // SAFETY: mlockall takes flags only.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "could not lock memory ({}); a page fault may delay a tick",
+            std::io::Error::last_os_error()
+        ))
+    }
+}
