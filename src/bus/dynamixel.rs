@@ -1,518 +1,558 @@
-//! Dynamixel Protocol 2.0, the controller side: packets encoded into a fixed
-//! buffer (no allocation per tick), status packets decoded from any
-//! `Read + Write` link, and [`DxlBackend`], the [`Bus`] for X-series servos in
-//! position mode.
+//! Dynamixel Protocol 2.0 servos through the `dynamixel2` crate: the backend
+//! that turns one tick's goal positions into one Sync Write, and reads the
+//! servos back by Sync Read.
 //!
-//! Facts from ../shared/reference/protocols.md: packet `FF FF FD 00 ID LEN_L
-//! LEN_H INST PARAMS CRC_L CRC_H`, LEN counting instruction, parameters and
-//! CRC (1.1); CRC-16 polynomial 0x8005, init 0, MSB first, over the stuffed
-//! packet (1.2); byte stuffing FF FF FD → FF FF FD FD inside instruction and
-//! parameters (1.3); Sync Write 0x83 and Sync Read 0x82 to id 0xFE (1.7, 1.8);
-//! control table addresses (§2).
+//! What this layer knows that the crate does not (../shared/reference/crates.md §2):
+//! - The crate's 128-byte buffers cap a Sync Write at 22 servos, so buffers
+//!   are sized from the servo count at start.
+//! - Its plain `sync_read` drops every servo after a missing one, and every
+//!   read it times itself waits 34 ms for a reply that never comes; at 100 Hz
+//!   that is three ticks lost. Feedback here is read with the crate's raw
+//!   `write_instruction` + `read_status_response_deadline` against a deadline
+//!   computed from the wire time of the replies expected, and each reply is
+//!   matched by the id it carries. A missing servo costs the margin, not 34 ms,
+//!   and the others' data still arrives.
+//! - Return Delay Time defaults to 500 µs per servo, which alone blows a
+//!   feedback budget; it is set to 0 unless the rig says otherwise.
+//! - Torque comes on only after Goal Position has been set to the present
+//!   position, so nothing moves at start.
+//!
+//! Positions are in the servo's native ticks (4096 per turn).
 
-use std::io::{self, Read, Write};
+use std::io;
+use std::path::Path;
+use std::time::{Duration, Instant};
 
-use super::{Bus, BusChannel, BusError};
+use dynamixel2::instructions::{SyncWriteData, instruction_id, packet_id};
+use dynamixel2::{ReadError, TransferError, WriteError};
 
-/// Control table addresses used here (X series, protocols.md §2).
+/// Control table addresses of the X series (protocols.md §2).
 pub mod addr {
-    pub const RETURN_DELAY: u16 = 9;
-    pub const MAX_POSITION: u16 = 48;
-    pub const MIN_POSITION: u16 = 52;
+    pub const RETURN_DELAY_TIME: u16 = 9;
+    pub const MAX_POSITION_LIMIT: u16 = 48;
+    pub const MIN_POSITION_LIMIT: u16 = 52;
     pub const TORQUE_ENABLE: u16 = 64;
+    pub const HARDWARE_ERROR_STATUS: u16 = 70;
     pub const PROFILE_ACCELERATION: u16 = 108;
     pub const PROFILE_VELOCITY: u16 = 112;
     pub const GOAL_POSITION: u16 = 116;
+    pub const PRESENT_CURRENT: u16 = 126;
+    pub const PRESENT_VELOCITY: u16 = 128;
     pub const PRESENT_POSITION: u16 = 132;
 }
 
-/// Instruction codes (protocols.md 1.4).
-pub mod inst {
-    pub const PING: u8 = 0x01;
-    pub const READ: u8 = 0x02;
-    pub const WRITE: u8 = 0x03;
-    pub const STATUS: u8 = 0x55;
-    pub const SYNC_READ: u8 = 0x82;
-    pub const SYNC_WRITE: u8 = 0x83;
-}
-
-pub const BROADCAST: u8 = 0xFE;
-const HEADER: [u8; 4] = [0xFF, 0xFF, 0xFD, 0x00];
-
-/// Profile Velocity unit: 0.229 rpm (protocols.md §2).
-pub const PROFILE_VELOCITY_RPM: f64 = 0.229;
-/// Profile Acceleration unit: 214.577 rev/min² (protocols.md §2).
-pub const PROFILE_ACCELERATION_REV_MIN2: f64 = 214.577;
-/// Ticks per turn.
-pub const TICKS_PER_REV: f64 = 4096.0;
-
-const fn crc_table() -> [u16; 256] {
-    let mut t = [0u16; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut c = (i as u16) << 8;
-        let mut b = 0;
-        while b < 8 {
-            c = if c & 0x8000 != 0 {
-                (c << 1) ^ 0x8005
-            } else {
-                c << 1
-            };
-            b += 1;
-        }
-        t[i] = c;
-        i += 1;
-    }
-    t
-}
-
-static CRC: [u16; 256] = crc_table();
-
-/// CRC-16/BUYPASS as ROBOTIS computes it (poly 0x8005, init 0, no reflection).
-pub fn crc16(data: &[u8]) -> u16 {
-    let mut crc = 0u16;
-    for &b in data {
-        let i = ((crc >> 8) as u8 ^ b) as usize;
-        crc = (crc << 8) ^ CRC[i];
-    }
-    crc
-}
-
-/// Builds one instruction packet in a fixed buffer, stuffing as it goes.
-pub struct Encoder {
-    buf: Box<[u8]>,
-    len: usize,
-    /// Bytes of the stuffing region seen so far, to spot FF FF FD.
-    run: [u8; 2],
-}
-
-impl Encoder {
-    /// An encoder for packets up to `cap` bytes.
-    pub fn new(cap: usize) -> Self {
-        Encoder {
-            buf: vec![0; cap.max(16)].into_boxed_slice(),
-            len: 0,
-            run: [0, 0],
-        }
-    }
-
-    /// Start a packet to `id` with instruction `inst`.
-    pub fn begin(&mut self, id: u8, inst: u8) {
-        self.buf[..4].copy_from_slice(&HEADER);
-        self.buf[4] = id;
-        self.len = 7;
-        self.run = [0, 0];
-        self.push(inst);
-    }
-
-    /// Append a parameter byte (stuffed where the pattern needs it).
-    #[inline]
-    pub fn push(&mut self, b: u8) {
-        if self.len + 3 > self.buf.len() {
-            // Callers size the buffer for their largest packet; a packet
-            // that would overflow is truncated and fails its CRC check on
-            // the device rather than panicking here.
-            return;
-        }
-        self.buf[self.len] = b;
-        self.len += 1;
-        if self.run == [0xFF, 0xFF] && b == 0xFD {
-            self.buf[self.len] = 0xFD;
-            self.len += 1;
-            self.run = [0, 0];
-        } else {
-            self.run = [self.run[1], b];
-        }
-    }
-
-    pub fn push_u16(&mut self, v: u16) {
-        for b in v.to_le_bytes() {
-            self.push(b);
-        }
-    }
-
-    pub fn push_u32(&mut self, v: u32) {
-        for b in v.to_le_bytes() {
-            self.push(b);
-        }
-    }
-
-    /// Close the packet: length and CRC. Returns the bytes to send.
-    pub fn finish(&mut self) -> &[u8] {
-        let n = (self.len - 7 + 2) as u16;
-        self.buf[5..7].copy_from_slice(&n.to_le_bytes());
-        let crc = crc16(&self.buf[..self.len]);
-        self.buf[self.len..self.len + 2].copy_from_slice(&crc.to_le_bytes());
-        self.len += 2;
-        &self.buf[..self.len]
+/// Model numbers as Ping reports them (protocols.md §3), with names.
+pub fn model_name(model: u16) -> &'static str {
+    match model {
+        350 => "XL-320",
+        1000 => "XH430-W350",
+        1010 => "XH430-W210",
+        1020 => "XM430-W350",
+        1030 => "XM430-W210",
+        1040 => "XH430-V350",
+        1050 => "XH430-V210",
+        1060 => "XL430-W250",
+        1070 => "XC430-W150",
+        1080 => "XC430-W240",
+        1090 => "2XL430-W250",
+        1120 => "XM540-W270",
+        1130 => "XM540-W150",
+        1160 => "2XC430-W250",
+        1190 => "XL330-M077",
+        1200 => "XL330-M288",
+        1210 => "XC330-T181",
+        1220 => "XC330-T288",
+        1230 => "XC330-M181",
+        1240 => "XC330-M288",
+        _ => "unknown model",
     }
 }
 
-/// Receives status packets from a link into a fixed buffer.
-struct Receiver {
-    buf: Box<[u8]>,
-    len: usize,
-    /// Length of the packet last returned, still in `buf` for its params.
-    pending: usize,
+/// Hardware Error Status bits (protocols.md §2, address 70).
+pub fn hardware_error_names(bits: u8) -> impl Iterator<Item = &'static str> {
+    [
+        (0, "input voltage"),
+        (2, "overheating"),
+        (3, "motor encoder"),
+        (4, "electrical shock"),
+        (5, "overload"),
+    ]
+    .into_iter()
+    .filter(move |(b, _)| bits >> b & 1 == 1)
+    .map(|(_, n)| n)
 }
 
-/// A decoded status packet (its parameters are in `Receiver::buf`).
+/// What the start-up sequence writes to one servo.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ServoSetup {
+    pub id: u8,
+    /// The model the rig expects, if it names one (checked against Ping).
+    pub model: Option<u16>,
+    /// Position limits in ticks, written to the servo's own limit registers
+    /// so it refuses to go further even if a bad goal got through.
+    pub min: i32,
+    pub max: i32,
+    /// Profile Velocity (0.229 rpm units) and Profile Acceleration
+    /// (214.577 rev/min² units); 0 means unlimited to the servo.
+    pub profile_velocity: u32,
+    pub profile_acceleration: u32,
+}
+
+/// One servo's state as last read.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Feedback {
+    /// Present Position, ticks.
+    pub position: i32,
+    /// Present Velocity, 0.229 rpm units.
+    pub velocity: i32,
+    /// Present Current (mA-ish units) or Present Load (0.1 %), per model.
+    pub current: i16,
+}
+
+/// What Ping found at start.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Found {
+    pub id: u8,
+    pub model: u16,
+    pub firmware: u8,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DxlError {
+    #[error("cannot open {port}: {source}")]
+    Open { port: String, source: io::Error },
+    #[error("servo {id}: {what}: {source}")]
+    Transfer {
+        id: u8,
+        what: &'static str,
+        source: TransferError,
+    },
+    #[error("bus write failed: {0}")]
+    Write(#[from] WriteError),
+    #[error("servo {id} does not answer (not found at start)")]
+    Missing { id: u8 },
+}
+
+struct Slot {
+    setup: ServoSetup,
+    /// Last feedback, and the tick count at which it arrived.
+    feedback: Option<Feedback>,
+    /// Consecutive feedback reads this servo missed.
+    misses: u32,
+    /// Hardware Error Status as last read (0 = fine).
+    hardware_error: u8,
+    /// Seen the Alert bit in a status since the last hardware error read.
+    alert: bool,
+}
+
+/// Timing knobs of the feedback path.
 #[derive(Clone, Copy, Debug)]
-struct Status {
-    id: u8,
-    error: u8,
-    params: (usize, usize),
+pub struct Timing {
+    /// Return Delay Time written at start, in the servo's 2 µs units.
+    pub return_delay: u8,
+    /// Added to the computed wire time of a read before giving up: covers
+    /// the USB adapter's latency (1 ms with FTDI's latency timer at 1).
+    pub margin: Duration,
 }
 
-impl Receiver {
-    fn new(cap: usize) -> Self {
-        Receiver {
-            buf: vec![0; cap].into_boxed_slice(),
-            len: 0,
-            pending: 0,
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            return_delay: 0,
+            margin: Duration::from_micros(1500),
+        }
+    }
+}
+
+type Client = dynamixel2::Bus<Vec<u8>, Vec<u8>>;
+
+/// One Dynamixel bus, owned by its bus thread.
+pub struct Dynamixel {
+    client: Client,
+    baud: u32,
+    timing: Timing,
+    slots: Vec<Slot>,
+    /// Reused Sync Write payload, one entry per servo, so a tick does not allocate.
+    goals: Vec<SyncWriteData<[u8; 4]>>,
+    /// Ids to Sync Read (the servos answering), reused.
+    read_ids: Vec<u8>,
+}
+
+/// Seconds a packet of `bytes` takes on the wire at 8N1.
+pub fn wire_time(bytes: usize, baud: u32) -> Duration {
+    Duration::from_nanos((bytes as u64 * 10 * 1_000_000_000).div_ceil(baud.max(1) as u64))
+}
+
+/// Bytes of a status packet carrying `params` parameter bytes.
+pub const fn status_len(params: usize) -> usize {
+    11 + params
+}
+
+/// Bytes of a Sync Write of `len` data bytes to `n` servos.
+pub const fn sync_write_len(n: usize, len: usize) -> usize {
+    14 + n * (1 + len)
+}
+
+/// Bytes of a Sync Read request for `n` servos.
+pub const fn sync_read_len(n: usize) -> usize {
+    14 + n
+}
+
+/// The feedback block read each time: Present Current (2), Velocity (4),
+/// Position (4), contiguous from address 126.
+const FEEDBACK_LEN: u16 = 10;
+
+impl Dynamixel {
+    /// Open the port at `baud`. Buffers are sized for `servos` servos.
+    pub fn open(port: &Path, baud: u32, servos: usize, timing: Timing) -> Result<Self, DxlError> {
+        let open_err = |source| DxlError::Open {
+            port: port.display().to_string(),
+            source,
+        };
+        let serial = dynamixel2::serial2::SerialPort::open(port, baud).map_err(open_err)?;
+        // Room for the largest packet either way: a Sync Write of 4 bytes to
+        // every servo, or a Sync Read's replies, stuffed (at most 4/3 size).
+        let size = (sync_write_len(servos, 4).max(servos * status_len(FEEDBACK_LEN as usize)) * 4
+            / 3
+            + 64)
+            .max(1024);
+        let mut client = Client::with_buffers(serial, vec![0; size], vec![0; size])
+            .map_err(|e| open_err(io::Error::other(e.to_string())))?;
+        // A pty reports 38400 baud; the crate times its replies from this value.
+        client.set_baud_rate(baud).map_err(open_err)?;
+        Ok(Dynamixel {
+            client,
+            baud,
+            timing,
+            slots: Vec::with_capacity(servos),
+            goals: Vec::with_capacity(servos),
+            read_ids: Vec::with_capacity(servos),
+        })
+    }
+
+    pub fn baud(&self) -> u32 {
+        self.baud
+    }
+
+    /// Ping one id with a short deadline instead of the crate's 34 ms.
+    pub fn ping(&mut self, id: u8) -> Option<Found> {
+        let deadline = Instant::now()
+            + wire_time(10 + status_len(3), self.baud)
+            + Duration::from_micros(2 * 254 + 100)
+            + self.timing.margin;
+        self.client
+            .write_instruction(id, instruction_id::PING, 0, |_| {})
+            .ok()?;
+        let st = self.client.read_status_response_deadline(deadline).ok()?;
+        let p = st.parameters();
+        (st.packet_id() == id && p.len() >= 3).then(|| Found {
+            id,
+            model: u16::from_le_bytes([p[0], p[1]]),
+            firmware: p[2],
+        })
+    }
+
+    fn write_u8(
+        &mut self,
+        id: u8,
+        address: u16,
+        v: u8,
+        what: &'static str,
+    ) -> Result<(), DxlError> {
+        retry(|| self.client.write_u8(id, address, v).map(drop))
+            .map_err(|source| DxlError::Transfer { id, what, source })
+    }
+
+    fn write_u32(
+        &mut self,
+        id: u8,
+        address: u16,
+        v: u32,
+        what: &'static str,
+    ) -> Result<(), DxlError> {
+        retry(|| self.client.write_u32(id, address, v).map(drop))
+            .map_err(|source| DxlError::Transfer { id, what, source })
+    }
+
+    fn read_u32(&mut self, id: u8, address: u16, what: &'static str) -> Result<u32, DxlError> {
+        retry(|| self.client.read_u32(id, address).map(|r| r.data))
+            .map_err(|source| DxlError::Transfer { id, what, source })
+    }
+
+    /// The start-up sequence: ping every servo (missing ones are returned,
+    /// not fatal, so the rest of the face still runs), then for each servo
+    /// found: torque off, Return Delay Time, position limits, profile,
+    /// Goal Position = Present Position, torque on. Returns what Ping found
+    /// and the ids that did not answer.
+    pub fn start(&mut self, servos: &[ServoSetup]) -> Result<(Vec<Found>, Vec<u8>), DxlError> {
+        let mut found = Vec::new();
+        let mut missing = Vec::new();
+        self.slots.clear();
+        for s in servos {
+            match self.ping(s.id).or_else(|| self.ping(s.id)) {
+                Some(f) => found.push(f),
+                None => missing.push(s.id),
+            }
+            self.slots.push(Slot {
+                setup: s.clone(),
+                feedback: None,
+                misses: 0,
+                hardware_error: 0,
+                alert: false,
+            });
+        }
+        for i in 0..self.slots.len() {
+            let s = self.slots[i].setup.clone();
+            if missing.contains(&s.id) {
+                self.slots[i].misses = u32::MAX / 2;
+                continue;
+            }
+            // EEPROM items (below 64) are writable only with torque off.
+            self.write_u8(s.id, addr::TORQUE_ENABLE, 0, "torque off")?;
+            self.write_u8(
+                s.id,
+                addr::RETURN_DELAY_TIME,
+                self.timing.return_delay,
+                "return delay time",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::MIN_POSITION_LIMIT,
+                s.min.max(0) as u32,
+                "min position limit",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::MAX_POSITION_LIMIT,
+                s.max.max(0) as u32,
+                "max position limit",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::PROFILE_ACCELERATION,
+                s.profile_acceleration,
+                "profile acceleration",
+            )?;
+            self.write_u32(
+                s.id,
+                addr::PROFILE_VELOCITY,
+                s.profile_velocity,
+                "profile velocity",
+            )?;
+            let present = self.read_u32(s.id, addr::PRESENT_POSITION, "present position")? as i32;
+            // Goal = present before torque on: the servo holds where it is.
+            self.write_u32(s.id, addr::GOAL_POSITION, present as u32, "goal position")?;
+            self.write_u8(s.id, addr::TORQUE_ENABLE, 1, "torque on")?;
+            self.slots[i].feedback = Some(Feedback {
+                position: present,
+                ..Feedback::default()
+            });
+        }
+        self.goals.clear();
+        for s in &self.slots {
+            self.goals.push(SyncWriteData {
+                motor_id: s.setup.id,
+                data: [0; 4],
+            });
+        }
+        Ok((found, missing))
+    }
+
+    /// The servos in rig order.
+    pub fn ids(&self) -> impl Iterator<Item = u8> + '_ {
+        self.slots.iter().map(|s| s.setup.id)
+    }
+
+    /// One Sync Write of Goal Position for every servo, in rig order. No
+    /// reply comes back from a Sync Write, so this costs the wire time only.
+    /// A failed write is retried once (it failed before anything moved).
+    pub fn write_goals(&mut self, goals: &[i32]) -> Result<(), DxlError> {
+        for (g, &v) in self.goals.iter_mut().zip(goals) {
+            g.data = v.to_le_bytes();
+        }
+        let n = self.goals.len().min(goals.len());
+        let res = self
+            .client
+            .sync_write(addr::GOAL_POSITION, 4, &self.goals[..n]);
+        match res {
+            Ok(()) => Ok(()),
+            Err(_) => Ok(self
+                .client
+                .sync_write(addr::GOAL_POSITION, 4, &self.goals[..n])?),
         }
     }
 
-    fn clear(&mut self) {
-        self.len = 0;
-        self.pending = 0;
-    }
-
-    fn consume(&mut self, n: usize) {
-        self.buf.copy_within(n..self.len, 0);
-        self.len -= n;
-    }
-
-    /// The next status packet, reading from `link` as needed. A packet with
-    /// a bad CRC is skipped (as the devices themselves do).
-    fn next(&mut self, link: &mut impl Read, expect: u32) -> Result<Status, BusError> {
-        self.release();
-        loop {
-            // Drop everything before a header.
-            match self.buf[..self.len].windows(4).position(|w| w == HEADER) {
-                Some(0) => {}
-                Some(p) => self.consume(p),
-                None => {
-                    let keep = self.len.min(3);
-                    self.consume(self.len - keep);
-                }
+    /// Sync Read of current, velocity and position from every servo that is
+    /// answering, bounded by the wire time of the replies plus the margin.
+    /// Returns how many answered. Servos that missed are counted in
+    /// [`Self::misses`]; after three misses in a row a servo leaves the
+    /// Sync Read list and is probed by [`Self::probe_missing`] instead, so it
+    /// costs nothing on the ticks in between.
+    pub fn read_feedback(&mut self) -> Result<usize, DxlError> {
+        self.read_ids.clear();
+        for s in &self.slots {
+            if s.misses < 3 {
+                self.read_ids.push(s.setup.id);
             }
-            if self.len >= 7 && self.buf[..4] == HEADER {
-                let plen = u16::from_le_bytes([self.buf[5], self.buf[6]]) as usize;
-                let total = 7 + plen;
-                if plen < 4 || total > self.buf.len() {
-                    self.consume(4);
-                    continue;
-                }
-                if self.len >= total {
-                    let crc = u16::from_le_bytes([self.buf[total - 2], self.buf[total - 1]]);
-                    if crc16(&self.buf[..total - 2]) != crc || self.buf[7] != inst::STATUS {
-                        self.consume(4);
+        }
+        let n = self.read_ids.len();
+        if n == 0 {
+            return Ok(0);
+        }
+        let ids = &self.read_ids;
+        self.client.write_instruction(
+            packet_id::BROADCAST,
+            instruction_id::SYNC_READ,
+            4 + n,
+            |buf| {
+                buf[0..2].copy_from_slice(&addr::PRESENT_CURRENT.to_le_bytes());
+                buf[2..4].copy_from_slice(&FEEDBACK_LEN.to_le_bytes());
+                buf[4..4 + n].copy_from_slice(ids);
+            },
+        )?;
+        let per_reply = wire_time(status_len(FEEDBACK_LEN as usize), self.baud)
+            + Duration::from_micros(2 * self.timing.return_delay as u64);
+        let deadline = Instant::now()
+            + wire_time(sync_read_len(n), self.baud)
+            + per_reply * n as u32
+            + self.timing.margin;
+        for s in self.slots.iter_mut() {
+            if s.misses < 3 {
+                s.misses += 1; // cleared below when its reply arrives
+            }
+        }
+        let mut answered = 0;
+        for _ in 0..n {
+            match self.client.read_status_response_deadline(deadline) {
+                Ok(st) => {
+                    let id = st.packet_id();
+                    let p = st.parameters();
+                    let alert = st.alert();
+                    if p.len() < FEEDBACK_LEN as usize {
                         continue;
                     }
-                    // Unstuff the parameters in place (FF FF FD FD → FF FF FD).
-                    let (start, mut end) = (9, total - 2);
-                    let mut i = start;
-                    while i + 3 < end {
-                        if self.buf[i..i + 4] == [0xFF, 0xFF, 0xFD, 0xFD] {
-                            self.buf.copy_within(i + 4..end, i + 3);
-                            end -= 1;
-                        }
-                        i += 1;
-                    }
-                    let s = Status {
-                        id: self.buf[4],
-                        error: self.buf[8],
-                        params: (start, end),
+                    let fb = Feedback {
+                        current: i16::from_le_bytes([p[0], p[1]]),
+                        velocity: i32::from_le_bytes([p[2], p[3], p[4], p[5]]),
+                        position: i32::from_le_bytes([p[6], p[7], p[8], p[9]]),
                     };
-                    // Keep the parameters readable until the next call: move
-                    // the remainder after them only on the next read.
-                    self.pending = total;
-                    return Ok(s);
+                    if let Some(s) = self.slots.iter_mut().find(|s| s.setup.id == id) {
+                        s.feedback = Some(fb);
+                        s.misses = 0;
+                        s.alert |= alert;
+                        answered += 1;
+                    }
+                }
+                // A corrupted reply: the others may still be good.
+                Err(ReadError::InvalidMessage(_)) | Err(ReadError::MotorError(_)) => continue,
+                // Timed out: whoever has not answered by now will not.
+                Err(_) => break,
+            }
+        }
+        Ok(answered)
+    }
+
+    /// Ping the servos that left the Sync Read list; one that answers comes
+    /// back. Call it at a low rate (the loop backs off between probes).
+    pub fn probe_missing(&mut self) -> usize {
+        let mut back = 0;
+        for i in 0..self.slots.len() {
+            if self.slots[i].misses >= 3 {
+                let id = self.slots[i].setup.id;
+                if self.ping(id).is_some() {
+                    self.slots[i].misses = 0;
+                    back += 1;
                 }
             }
-            let cap = self.buf.len();
-            if self.len == cap {
-                self.consume(cap / 2);
-            }
-            match link.read(&mut self.buf[self.len..]) {
-                Ok(0) => return Err(BusError::Timeout { id: expect }),
-                Ok(n) => self.len += n,
-                Err(e)
-                    if e.kind() == io::ErrorKind::TimedOut
-                        || e.kind() == io::ErrorKind::WouldBlock =>
-                {
-                    return Err(BusError::Timeout { id: expect });
-                }
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(BusError::Io(e)),
-            }
         }
-    }
-}
-
-/// A Dynamixel X-series bus in position mode over any byte link.
-pub struct DxlBackend<L: Read + Write + Send> {
-    link: L,
-    ids: Vec<u8>,
-    tx: Encoder,
-    rx: Receiver,
-    /// Return Delay Time to set at start, µs.
-    pub return_delay_us: u32,
-    /// Device profile limits are set this much above the host's, so the
-    /// device's own profile is a safety net that never shapes normal motion.
-    pub profile_margin: f64,
-}
-
-impl<L: Read + Write + Send> DxlBackend<L> {
-    pub fn new(link: L) -> Self {
-        DxlBackend {
-            link,
-            ids: Vec::new(),
-            // A Sync Write to 253 servos is 14 + 5 × 253 bytes; stuffing can
-            // add a few more.
-            tx: Encoder::new(2048),
-            rx: Receiver::new(4096),
-            return_delay_us: 0,
-            profile_margin: 1.25,
-        }
+        back
     }
 
-    /// The link (tests inspect the emulator through it).
-    pub fn link(&self) -> &L {
-        &self.link
-    }
-
-    pub fn link_mut(&mut self) -> &mut L {
-        &mut self.link
-    }
-
-    fn send(&mut self) -> Result<(), BusError> {
-        let bytes = self.tx.finish();
-        self.link.write_all(bytes)?;
-        Ok(())
-    }
-
-    /// Write `data` at `address` of one servo and wait for its status.
-    pub fn write_item(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
-        self.tx.begin(id, inst::WRITE);
-        self.tx.push_u16(address);
-        for &b in data {
-            self.tx.push(b);
-        }
-        self.send()?;
-        self.rx.clear();
-        loop {
-            let s = self.rx.next(&mut self.link, u32::from(id))?;
-            self.rx.release();
-            if s.id != id {
+    /// Read Hardware Error Status of every answering servo (about once a
+    /// second, or when a status carried the Alert bit).
+    pub fn read_hardware_errors(&mut self) {
+        for i in 0..self.slots.len() {
+            if self.slots[i].misses >= 3 {
                 continue;
             }
-            return check(s, id);
-        }
-    }
-
-    /// Read `count` bytes at `address` of one servo.
-    pub fn read_item(&mut self, id: u8, address: u16, out: &mut [u8]) -> Result<(), BusError> {
-        self.tx.begin(id, inst::READ);
-        self.tx.push_u16(address);
-        self.tx.push_u16(out.len() as u16);
-        self.send()?;
-        self.rx.clear();
-        loop {
-            let s = self.rx.next(&mut self.link, u32::from(id))?;
-            if s.id != id {
-                self.rx.release();
+            let id = self.slots[i].setup.id;
+            let deadline =
+                Instant::now() + wire_time(14 + status_len(1), self.baud) + self.timing.margin;
+            let ok = self
+                .client
+                .write_instruction(id, instruction_id::READ, 4, |b| {
+                    b[0..2].copy_from_slice(&addr::HARDWARE_ERROR_STATUS.to_le_bytes());
+                    b[2..4].copy_from_slice(&1u16.to_le_bytes());
+                })
+                .is_ok();
+            if !ok {
                 continue;
             }
-            check(s, id)?;
-            let (a, b) = s.params;
-            if b - a != out.len() {
-                self.rx.release();
-                return Err(BusError::Protocol {
-                    id: u32::from(id),
-                    what: "reply has the wrong length",
-                });
+            if let Ok(st) = self.client.read_status_response_deadline(deadline)
+                && st.packet_id() == id
+                && !st.parameters().is_empty()
+            {
+                self.slots[i].hardware_error = st.parameters()[0];
+                self.slots[i].alert = false;
             }
-            out.copy_from_slice(&self.rx.buf[a..b]);
-            self.rx.release();
-            return Ok(());
         }
     }
 
-    /// Sync Write of one 4-byte item to every servo, values in `ids` order.
-    pub fn sync_write_u32(
-        &mut self,
-        address: u16,
-        values: impl Iterator<Item = u32>,
-    ) -> Result<(), BusError> {
-        self.tx.begin(BROADCAST, inst::SYNC_WRITE);
-        self.tx.push_u16(address);
-        self.tx.push_u16(4);
-        for (&id, v) in self.ids.iter().zip(values) {
-            self.tx.push(id);
-            self.tx.push_u32(v);
-        }
-        self.send()
+    /// Last feedback of servo `i` (rig order).
+    pub fn feedback(&self, i: usize) -> Option<Feedback> {
+        self.slots.get(i)?.feedback
     }
 
-    /// Sync Read of one 4-byte signed item from every servo into `out`
-    /// (NaN for a servo that did not answer).
-    pub fn sync_read_i32(&mut self, address: u16, out: &mut [f64]) -> Result<(), BusError> {
-        self.tx.begin(BROADCAST, inst::SYNC_READ);
-        self.tx.push_u16(address);
-        self.tx.push_u16(4);
-        for i in 0..self.ids.len() {
-            let id = self.ids[i];
-            self.tx.push(id);
-        }
-        self.send()?;
-        self.rx.clear();
-        for v in out.iter_mut() {
-            *v = f64::NAN;
-        }
-        let mut next = 0;
-        let mut first_error: Option<BusError> = None;
-        while next < self.ids.len() {
-            let expect = u32::from(self.ids[next]);
-            let s = match self.rx.next(&mut self.link, expect) {
-                Ok(s) => s,
-                Err(e) => {
-                    // A silent servo: the later ones' replies were already
-                    // read or never come; either way this read is over.
-                    return Err(first_error.unwrap_or(e));
-                }
-            };
-            // Replies come in request order; one missing is skipped over.
-            let Some(k) = self.ids[next..].iter().position(|&i| i == s.id) else {
-                self.rx.release();
-                continue;
-            };
-            let slot = next + k;
-            if k > 0 && first_error.is_none() {
-                first_error = Some(BusError::Timeout { id: expect });
-            }
-            next = slot + 1;
-            if let Err(e) = check(s, self.ids[slot]) {
-                first_error.get_or_insert(e);
-                self.rx.release();
-                continue;
-            }
-            let (a, b) = s.params;
-            if b - a == 4 {
-                let p = &self.rx.buf[a..b];
-                out[slot] = f64::from(i32::from_le_bytes([p[0], p[1], p[2], p[3]]));
-            } else {
-                first_error.get_or_insert(BusError::Protocol {
-                    id: u32::from(s.id),
-                    what: "position reply has the wrong length",
-                });
-            }
-            self.rx.release();
-        }
-        match first_error {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+    /// Consecutive missed reads of servo `i`.
+    pub fn misses(&self, i: usize) -> u32 {
+        self.slots.get(i).map_or(0, |s| s.misses)
     }
-}
 
-impl Receiver {
-    /// Forget the packet last returned by `next`.
-    fn release(&mut self) {
-        let n = std::mem::take(&mut self.pending);
-        if n > 0 && n <= self.len {
-            self.consume(n);
-        }
+    /// Hardware Error Status of servo `i` as last read.
+    pub fn hardware_error(&self, i: usize) -> u8 {
+        self.slots.get(i).map_or(0, |s| s.hardware_error)
     }
-}
 
-fn check(s: Status, id: u8) -> Result<(), BusError> {
-    let code = s.error & 0x7F;
-    if code != 0 {
-        return Err(BusError::Device {
-            id: u32::from(id),
-            code,
-            alert: s.error & 0x80 != 0,
-        });
+    /// Whether servo `i` raised the Alert bit since its error status was read.
+    pub fn alert(&self, i: usize) -> bool {
+        self.slots.get(i).is_some_and(|s| s.alert)
     }
-    Ok(())
-}
 
-/// Profile Velocity register value for a host limit in ticks/s.
-pub fn profile_velocity(ticks_s: f64) -> u32 {
-    let rpm = ticks_s / TICKS_PER_REV * 60.0;
-    (rpm / PROFILE_VELOCITY_RPM).ceil().clamp(1.0, 32767.0) as u32
-}
-
-/// Profile Acceleration register value for a host limit in ticks/s².
-pub fn profile_acceleration(ticks_s2: f64) -> u32 {
-    let rev_min2 = ticks_s2 / TICKS_PER_REV * 3600.0;
-    (rev_min2 / PROFILE_ACCELERATION_REV_MIN2)
-        .ceil()
-        .clamp(1.0, 32767.0) as u32
-}
-
-impl<L: Read + Write + Send> Bus for DxlBackend<L> {
-    fn start(&mut self, channels: &[BusChannel], present: &mut [f64]) -> Result<(), BusError> {
-        self.ids = channels.iter().map(|c| c.id.min(252) as u8).collect();
-        let rdt = (self.return_delay_us / 2).min(254) as u8;
-        for c in channels {
-            let id = c.id as u8;
-            // EEPROM items (below 64) are writable only with torque off.
-            self.write_item(id, addr::TORQUE_ENABLE, &[0])?;
-            self.write_item(id, addr::RETURN_DELAY, &[rdt])?;
-            let max = c.max.ceil().clamp(0.0, 4095.0) as u32;
-            let min = c.min.floor().clamp(0.0, 4095.0) as u32;
-            self.write_item(id, addr::MAX_POSITION, &max.to_le_bytes())?;
-            self.write_item(id, addr::MIN_POSITION, &min.to_le_bytes())?;
-            let pa = profile_acceleration(c.max_acceleration * self.profile_margin);
-            let pv = profile_velocity(c.max_velocity * self.profile_margin);
-            self.write_item(id, addr::PROFILE_ACCELERATION, &pa.to_le_bytes())?;
-            self.write_item(id, addr::PROFILE_VELOCITY, &pv.to_le_bytes())?;
-        }
-        self.sync_read_i32(addr::PRESENT_POSITION, present)?;
-        // Pin each goal to where the servo is before torque comes on, so
-        // enabling torque moves nothing (the Reachy/ROBOTIS lesson).
-        let goals: Vec<u32> = present
+    /// Torque on or off for every answering servo (a broadcast would also
+    /// reach servos the rig does not own).
+    pub fn torque(&mut self, on: bool) -> Result<(), DxlError> {
+        let ids: Vec<u8> = self
+            .slots
             .iter()
-            .zip(channels)
-            .map(|(&p, c)| {
-                let p = if p.is_finite() { p } else { c.home };
-                p.round().clamp(c.min.floor(), c.max.ceil()) as i32 as u32
-            })
+            .filter(|s| s.misses < 3)
+            .map(|s| s.setup.id)
             .collect();
-        self.sync_write_u32(addr::GOAL_POSITION, goals.into_iter())?;
-        for c in channels {
-            self.write_item(c.id as u8, addr::TORQUE_ENABLE, &[1])?;
+        for id in ids {
+            self.write_u8(id, addr::TORQUE_ENABLE, u8::from(on), "torque")?;
         }
         Ok(())
     }
 
-    fn write(&mut self, targets: &[f64]) -> Result<(), BusError> {
-        self.sync_write_u32(
-            addr::GOAL_POSITION,
-            targets.iter().map(|&t| t.round() as i32 as u32),
-        )
+    /// Reboot one servo, the only way out of a hardware-error shutdown. Only
+    /// on the operator's word: a servo that overheated needs a look first.
+    pub fn reboot(&mut self, id: u8) -> Result<(), DxlError> {
+        retry(|| self.client.reboot(id).map(drop)).map_err(|source| DxlError::Transfer {
+            id,
+            what: "reboot",
+            source,
+        })
     }
+}
 
-    fn read(&mut self, present: &mut [f64]) -> Result<bool, BusError> {
-        self.sync_read_i32(addr::PRESENT_POSITION, present)?;
-        Ok(true)
-    }
-
-    fn torque(&mut self, on: bool) -> Result<(), BusError> {
-        // Sync Write gets no replies: one packet turns every servo off,
-        // which is what a second Ctrl-C needs.
-        self.tx.begin(BROADCAST, inst::SYNC_WRITE);
-        self.tx.push_u16(addr::TORQUE_ENABLE);
-        self.tx.push_u16(1);
-        for i in 0..self.ids.len() {
-            let id = self.ids[i];
-            self.tx.push(id);
-            self.tx.push(u8::from(on));
+/// Try a transfer twice: a single corrupted byte on a long cable should not
+/// abort a start-up.
+fn retry<T>(mut f: impl FnMut() -> Result<T, TransferError>) -> Result<T, TransferError> {
+    match f() {
+        Ok(v) => Ok(v),
+        Err(TransferError::ReadError(ReadError::MotorError(e))) => {
+            Err(TransferError::ReadError(ReadError::MotorError(e)))
         }
-        self.send()
+        Err(_) => f(),
     }
 }
 
@@ -521,59 +561,18 @@ mod tests {
     use super::*;
 
     #[test]
-    fn crc_of_the_reference_packet() {
-        // crates.md §2: [FF FF FD 00 01 03 00 01] → 0x4E19.
+    fn packet_sizes_and_wire_times() {
+        // crates.md §2: a Sync Write of 4 bytes to 12 servos is 14 + 5·12 = 74 B,
+        // 0.74 ms at 1 Mbaud; the Sync Read request for 12 is 26 B.
+        assert_eq!(sync_write_len(12, 4), 74);
+        assert_eq!(wire_time(74, 1_000_000), Duration::from_micros(740));
+        assert_eq!(sync_read_len(12), 26);
+        // A status packet with 4 parameter bytes is 15 B.
+        assert_eq!(status_len(4), 15);
+        assert_eq!(model_name(1060), "XL430-W250");
         assert_eq!(
-            crc16(&[0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x03, 0x00, 0x01]),
-            0x4E19
+            hardware_error_names(0b10_0100).collect::<Vec<_>>(),
+            ["overheating", "overload"]
         );
-        // CRC-16/BUYPASS check value (protocols.md).
-        assert_eq!(crc16(b"123456789"), 0xFEE8);
-    }
-
-    #[test]
-    fn sync_write_matches_the_manual_example() {
-        // protocols.md 1.7: Sync Write of 4 bytes at 116 to ids 1 and 2:
-        // params `74 00 04 00 01 96 00 00 00 02 AA 00 00 00`.
-        let mut e = Encoder::new(64);
-        e.begin(BROADCAST, inst::SYNC_WRITE);
-        e.push_u16(116);
-        e.push_u16(4);
-        e.push(1);
-        e.push_u32(0x96);
-        e.push(2);
-        e.push_u32(0xAA);
-        let p = e.finish().to_vec();
-        assert_eq!(&p[..8], &[0xFF, 0xFF, 0xFD, 0x00, 0xFE, 0x11, 0x00, 0x83]);
-        assert_eq!(
-            &p[8..22],
-            &[
-                0x74, 0x00, 0x04, 0x00, 0x01, 0x96, 0, 0, 0, 0x02, 0xAA, 0, 0, 0
-            ]
-        );
-        assert_eq!(p.len(), 14 + 5 * 2);
-        let crc = crc16(&p[..p.len() - 2]);
-        assert_eq!(&p[p.len() - 2..], &crc.to_le_bytes());
-    }
-
-    #[test]
-    fn stuffing_inserts_fd_after_ff_ff_fd() {
-        let mut e = Encoder::new(64);
-        e.begin(1, inst::WRITE);
-        for b in [0xFF, 0xFF, 0xFD, 0x01] {
-            e.push(b);
-        }
-        let p = e.finish().to_vec();
-        assert_eq!(&p[8..13], &[0xFF, 0xFF, 0xFD, 0xFD, 0x01]);
-        // LEN counts the stuffed bytes: inst 1 + 5 + CRC 2.
-        assert_eq!(u16::from_le_bytes([p[5], p[6]]), 8);
-    }
-
-    #[test]
-    fn profile_units() {
-        // 0.229 rpm is 15.633 ticks/s: 1000 ticks/s is 63.96 → 64 units.
-        assert_eq!(profile_velocity(1000.0), 64);
-        // 214.577 rev/min² is 244.1 ticks/s²: 10 000 ticks/s² → 41 units.
-        assert_eq!(profile_acceleration(10_000.0), 41);
     }
 }

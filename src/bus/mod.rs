@@ -7,15 +7,25 @@
 //! tick. Exactly one thread owns a backend (the control loop's bus thread), so
 //! the trait needs `Send` but never `Sync`.
 //!
-//! - [`dynamixel`]: our own Protocol 2.0 encoder and decoder (Sync Write, Sync
-//!   Read, Write), generic over any `Read + Write` link. The emulator in
-//!   animatron-sim decodes with its own code, so the two check each other.
+//! - [`protocol2`]: our own Protocol 2.0 encoder and decoder (Sync Write, Sync
+//!   Read, Write), generic over any `Read + Write` link, and the [`Bus`] the
+//!   loop drives the in-process emulator with. The emulator in animatron-sim
+//!   decodes with its own code, so the two check each other.
 //! - [`memory`]: a test double that remembers what it was sent.
 //! - [`sim`]: attaches a rig's buses to animatron-sim's emulators in process.
+//! - [`dynamixel`] (on `dynamixel2`), [`maestro`], [`rmd`] over [`can`] or
+//!   [`slcan`]: the hardware backends of issue 5, not yet behind [`Bus`].
 
+pub mod can;
+pub mod capture;
 pub mod dynamixel;
+pub mod maestro;
 pub mod memory;
+pub mod ports;
+pub mod protocol2;
+pub mod rmd;
 pub mod sim;
+pub mod slcan;
 
 use std::io;
 

@@ -9,7 +9,7 @@ use std::io::Write;
 use animatron_sim::{ByteLink, Clock, DxlBus, Model, Recorder};
 
 use super::BusError;
-use super::dynamixel::DxlBackend;
+use super::protocol2::DxlBackend;
 use crate::rig::{BusKind, Rig};
 
 /// The link a simulated Dynamixel bus runs over.

@@ -9,9 +9,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod check;
-mod inspect;
+pub mod inspect;
 mod pending;
 mod play;
+mod ports;
+mod scan;
 
 /// An error on its way to the user: already worded, printed once by `main`.
 pub struct Failure(pub String);
@@ -197,8 +199,13 @@ pub fn run(command: Command) -> CliResult {
         }),
         Command::Render { .. } => pending::not_landed("render", 7),
         Command::Check { rig } => check::run(&rig),
-        Command::Ports => pending::not_landed("ports", 5),
-        Command::Scan { .. } => pending::not_landed("scan", 5),
+        Command::Ports => ports::run(),
+        Command::Scan {
+            port,
+            protocol,
+            baud,
+            rig: _,
+        } => scan::run(&port, &protocol, baud.as_deref(), None),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { .. } => pending::not_landed("fit", 6),
         Command::Bench { .. } => pending::not_landed("bench", 4),
