@@ -152,6 +152,10 @@ fn go<C: Clock>(
         let sink: Option<Box<dyn Write + Send>> = match &args.record {
             Some(base) => {
                 let path = record_path(base, rig, i);
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)
+                        .map_err(|e| Failure(format!("{}: {e}", dir.display())))?;
+                }
                 let f =
                     File::create(&path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
                 Some(Box::new(std::io::BufWriter::new(f)))

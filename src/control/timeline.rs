@@ -65,7 +65,10 @@ fn track<const N: usize>(
     fps: f64,
     wanted: &[(usize, usize)],
 ) -> Option<Track> {
-    if wanted.is_empty() || frames.is_empty() || fps.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+    if wanted.is_empty()
+        || frames.is_empty()
+        || fps.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+    {
         return None;
     }
     let first = frames[0].number;
