@@ -12,6 +12,7 @@ mod bench_bus;
 mod check;
 pub mod inspect;
 mod pending;
+mod play;
 mod ports;
 mod scan;
 
@@ -180,7 +181,23 @@ pub fn run(command: Command) -> CliResult {
         Command::Inspect { file } => inspect::run(&file),
         Command::Demo { .. } => pending::not_landed("demo", 7),
         Command::Synth { .. } => pending::not_landed("synth", 6),
-        Command::Play { .. } => pending::not_landed("play", 4),
+        Command::Play {
+            input,
+            rig,
+            bus,
+            record,
+            report,
+            duration,
+            sim_clock,
+        } => play::run(play::Args {
+            input,
+            rig,
+            bus,
+            record,
+            report,
+            duration,
+            sim_clock,
+        }),
         Command::Render { .. } => pending::not_landed("render", 7),
         Command::Check { rig } => check::run(&rig),
         Command::Ports => ports::run(),
