@@ -8,8 +8,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod fit;
 mod inspect;
 mod pending;
+mod synth;
 
 /// An error on its way to the user: already worded, printed once by `main`.
 pub struct Failure(pub String);
@@ -27,6 +29,10 @@ impl fmt::Debug for Failure {
 }
 
 pub type CliResult = Result<(), Failure>;
+
+fn animatron_synth_rate() -> f64 {
+    crate::synth::plan::SPEECH_RATE
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -71,6 +77,21 @@ pub enum Command {
         /// Duration of the emotion in seconds
         #[arg(long)]
         duration: Option<f64>,
+        /// Word/phoneme times from a speech synthesiser (lines `word START END TEXT`, `phoneme START END SYMBOL`)
+        #[arg(long)]
+        timing: Option<PathBuf>,
+        /// Speech rate in syllables per second when no timing file is given
+        #[arg(long, default_value_t = animatron_synth_rate())]
+        rate: f64,
+        /// Expressivity, e.g. `spc=0.5,tmp=-0.2,fld=0,pwr=0.8,rep=1,oac=0`, each in [-1, 1]
+        #[arg(long)]
+        expressivity: Option<String>,
+        /// Use this archetype profile index (e.g. 2 for the third anger profile)
+        #[arg(long)]
+        profile: Option<usize>,
+        /// No spontaneous blinks
+        #[arg(long)]
+        no_blinks: bool,
     },
     /// Play a .fap/.bap file on a rig in real time
     Play {
@@ -175,14 +196,40 @@ pub fn run(command: Command) -> CliResult {
     match command {
         Command::Inspect { file } => inspect::run(&file),
         Command::Demo { .. } => pending::not_landed("demo", 7),
-        Command::Synth { .. } => pending::not_landed("synth", 6),
+        Command::Synth {
+            input,
+            output,
+            bap,
+            seed,
+            emotion,
+            intensity,
+            duration,
+            timing,
+            rate,
+            expressivity,
+            profile,
+            no_blinks,
+        } => synth::run(synth::Args {
+            input,
+            output,
+            bap,
+            seed,
+            emotion,
+            intensity,
+            duration,
+            timing,
+            rate,
+            expressivity,
+            profile,
+            blinks: !no_blinks,
+        }),
         Command::Play { .. } => pending::not_landed("play", 4),
         Command::Render { .. } => pending::not_landed("render", 7),
         Command::Check { .. } => pending::not_landed("check", 4),
         Command::Ports => pending::not_landed("ports", 5),
         Command::Scan { .. } => pending::not_landed("scan", 5),
         Command::Replay { .. } => pending::not_landed("replay", 5),
-        Command::Fit { .. } => pending::not_landed("fit", 6),
+        Command::Fit { file } => fit::run(&file),
         Command::Bench { .. } => pending::not_landed("bench", 4),
     }
 }

@@ -17,10 +17,12 @@
 //! - [`plan`]: timing the text and placing the signals; the frames come out.
 //! - [`fit`]: ADSR phases fitted to measured curves (the paper's §3.1).
 
+pub mod apml;
 pub mod emotion;
 pub mod envelope;
 pub mod expression;
 pub mod expressivity;
+pub mod plan;
 pub mod rng;
 
 use crate::mpeg4::UnknownName;
@@ -45,4 +47,39 @@ pub enum SynthError {
     /// A bad argument or option.
     #[error("{0}")]
     Invalid(String),
+}
+
+pub use expression::apex;
+pub use expressivity::Expressivity;
+pub use plan::{FPS, Options, Timing};
+
+use crate::mpeg4::frame::{BapSequence, FapSequence};
+
+/// Synthesise an APML or FML-APML document: the face as FAPs, the head as
+/// BAPs, at 25 fps. `file_name` names the document in errors and the
+/// sequences' headers.
+pub fn synthesize_apml(
+    text: &str,
+    file_name: &str,
+    opts: &Options,
+) -> Result<(FapSequence, BapSequence), SynthError> {
+    let doc = apml::parse(text, file_name)?;
+    let stem = std::path::Path::new(file_name)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("animatron");
+    let plan = plan::plan_document(&doc, &format!("{stem}.fap"), opts)?;
+    Ok(plan.render(FPS))
+}
+
+/// Synthesise one emotion (a word, `ACTIVATION@ANGLE`, or `word#profile`)
+/// at `intensity` (0–1, default 1) for `duration` seconds (default 3 s).
+pub fn synthesize_emotion(
+    spec: &str,
+    intensity: Option<f64>,
+    duration: Option<f64>,
+    opts: &Options,
+) -> Result<(FapSequence, BapSequence), SynthError> {
+    let plan = plan::plan_emotion(spec, intensity.unwrap_or(1.0), duration, opts)?;
+    Ok(plan.render(FPS))
 }

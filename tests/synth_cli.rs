@@ -1,0 +1,320 @@
+//! `animatron synth` end to end: the files it writes parse back, the same
+//! input and seed give the same bytes, the bundled documents use every tag,
+//! and bad input gets an error that says where and what.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use animatron::mpeg4::file::{parse_bap, parse_fap};
+use animatron::mpeg4::frame::{BapSequence, FapSequence};
+use animatron::synth::apml::{self, TagKind};
+use animatron::synth::{self, Expressivity, Options, Timing};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_animatron"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("animatron-synth-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn read_fap(p: &Path) -> FapSequence {
+    let text = std::fs::read_to_string(p).unwrap();
+    parse_fap(&text, &p.display().to_string()).unwrap().sequence
+}
+
+fn read_bap(p: &Path) -> BapSequence {
+    let text = std::fs::read_to_string(p).unwrap();
+    parse_bap(&text, &p.display().to_string()).unwrap().sequence
+}
+
+fn example(name: &str) -> String {
+    std::fs::read_to_string(root().join("examples").join(name)).unwrap()
+}
+
+fn track(seq: &FapSequence, n: usize) -> Vec<i32> {
+    seq.frames.iter().map(|f| f.get(n).unwrap_or(0)).collect()
+}
+
+#[test]
+fn emotion_word_to_a_fap_file_that_parses_back() {
+    let out = tmp("t.fap");
+    let st = bin()
+        .args(["synth", "--emotion", "terrified", "-o"])
+        .arg(&out)
+        .current_dir(std::env::temp_dir())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let seq = read_fap(&out);
+    assert_eq!(seq.fps, 25.0);
+    // Greta's default phases: 0.6 + 0.3 + 1.5 + 0.6 = 3 s, frames 0..=75.
+    assert_eq!(seq.frames.len(), 76);
+    // Starts and ends at the neutral face.
+    assert!(seq.frames[0].iter().all(|(_, v)| v == 0));
+    assert!(seq.frames[75].iter().all(|(_, v)| v == 0));
+    // At the apex (0.6 s = frame 15): jaw open, eyes wide, brows up.
+    let apex = &seq.frames[15];
+    assert!(apex.get(3).unwrap() > 0);
+    assert!(apex.get(19).unwrap() < 0 && apex.get(20).unwrap() < 0);
+    assert!(apex.get(31).unwrap() > 0);
+    // Same seed, same bytes.
+    let again = tmp("t2.fap");
+    bin()
+        .args(["synth", "--emotion", "terrified", "-o"])
+        .arg(&again)
+        .status()
+        .unwrap();
+    let a = std::fs::read_to_string(&out).unwrap();
+    let b = std::fs::read_to_string(&again).unwrap();
+    assert_eq!(a.replace("t.fap", "X"), b.replace("t2.fap", "X"));
+}
+
+#[test]
+fn intensity_and_duration_shape_the_clip() {
+    let (full, _) =
+        synth::synthesize_emotion("afraid#0", None, Some(4.0), &Options::default()).unwrap();
+    let (half, _) =
+        synth::synthesize_emotion("afraid#0", Some(0.4), Some(4.0), &Options::default()).unwrap();
+    assert_eq!(full.frames.len(), 101);
+    let peak = |s: &FapSequence| track(s, 3).into_iter().max().unwrap();
+    assert!(peak(&half) < peak(&full));
+}
+
+#[test]
+fn bundled_apml_to_fap_and_bap_that_parse_back() {
+    let fap = tmp("x.fap");
+    let bap = tmp("x.bap");
+    let st = bin()
+        .arg("synth")
+        .arg(root().join("examples/greeting.xml"))
+        .arg("-o")
+        .arg(&fap)
+        .arg("--bap")
+        .arg(&bap)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let f = read_fap(&fap);
+    let b = read_bap(&bap);
+    assert_eq!(f.frames.len(), b.frames.len());
+    // The head moves (greet nods, ask tilts), in FAPs 48-50 and BAPs 48-50
+    // alike: BAP 50 skullbase_tilt carries FAP 48 head_pitch.
+    assert!(track(&f, 48).iter().any(|&v| v > 0));
+    for (ff, bf) in f.frames.iter().zip(&b.frames) {
+        // Both carry the head; a FAP file omits an axis that never moves,
+        // the BAP file states it at rest.
+        let fap = |n| ff.get(n).unwrap_or(0);
+        assert_eq!(bf.get(50), Some(fap(48)));
+        assert_eq!(bf.get(49), Some(fap(49)));
+        assert_eq!(bf.get(48), Some(fap(50)));
+    }
+    // The jaw moves with the speech.
+    let jaw = track(&f, 3);
+    assert!(jaw.iter().filter(|&&v| v > 50).count() > 20);
+}
+
+#[test]
+fn the_all_tags_example_uses_every_tag_and_each_shows() {
+    let text = example("all-tags.xml");
+    let doc = apml::parse(&text, "all-tags.xml").unwrap();
+    let names: std::collections::BTreeSet<&str> =
+        doc.tags.iter().map(|t| t.name.as_str()).collect();
+    for t in [
+        "performative",
+        "theme",
+        "rheme",
+        "emphasis",
+        "affect",
+        "boundary",
+        "certainty",
+    ] {
+        assert!(names.contains(t), "{t}");
+    }
+    for container in ["turn-allocation", "belief-relation"] {
+        assert!(text.contains(&format!("<{container}")), "{container}");
+    }
+    let (f, b) = synth::synthesize_apml(&text, "all-tags.xml", &Options::default()).unwrap();
+    // Joy over "It smiles when it is happy": lip corners up somewhere.
+    assert!(track(&f, 12).iter().any(|&v| v > 100));
+    // Terrified: eyes widened (upper lids up, negative) somewhere.
+    assert!(track(&f, 19).iter().any(|&v| v < -150));
+    // Blinks close the lids fully (820, behaviour.toml).
+    assert!(track(&f, 19).contains(&820));
+    // Emphasis: eyebrow raises.
+    assert!(track(&f, 31).iter().any(|&v| v > 100));
+    // Theme: the gaze goes aside.
+    assert!(track(&f, 23).iter().any(|&v| v > 10000));
+    // Head in BAPs.
+    assert!(b.frames.iter().any(|fr| fr.get(50).unwrap_or(0) != 0));
+    // Deterministic.
+    let (f2, b2) = synth::synthesize_apml(&text, "all-tags.xml", &Options::default()).unwrap();
+    assert_eq!((f, b), (f2, b2));
+}
+
+#[test]
+fn fml_apml_with_a_timing_file_uses_visemes() {
+    // Speech alone: "mama" with phonemes m a m a; the bilabials close the lips.
+    let text = r#"<fml-apml><bml><speech id="s1"><tm id="tm1"/>mama<tm id="tm2"/></speech></bml><fml/></fml-apml>"#;
+    let timing = Timing::parse(
+        "word 0.0 0.8 mama\nph 0.0 0.2 m\nph 0.2 0.4 a\nph 0.4 0.6 m\nph 0.6 0.8 a\n",
+        "mama.timing",
+    )
+    .unwrap();
+    let opts = Options {
+        timing: Some(timing),
+        blinks: false,
+        ..Options::default()
+    };
+    let (f, _) = synth::synthesize_apml(text, "mama.xml", &opts).unwrap();
+    let lip = track(&f, 5);
+    let jaw = track(&f, 3);
+    // /m/ centres at 0.1 s and 0.5 s (frames 2.5, 12.5), /a/ at 0.3 and 0.7 s.
+    // At 0.5 s (frame 12-13) the lower lip is pressed up; at 0.3 s (frame 7-8)
+    // it is down with the jaw open.
+    assert!(lip[12].max(lip[13]) > 0, "{lip:?}");
+    assert!(lip[7].min(lip[8]) < -200, "{lip:?}");
+    assert!(jaw[7].max(jaw[8]) > 200, "{jaw:?}");
+    // The bundled example with its timing file.
+    let t = Timing::parse(&example("welcome-fml.timing"), "welcome-fml.timing").unwrap();
+    let opts = Options {
+        timing: Some(t),
+        ..Options::default()
+    };
+    let (timed, _) = synth::synthesize_apml(&example("welcome-fml.xml"), "w.xml", &opts).unwrap();
+    let (est, _) =
+        synth::synthesize_apml(&example("welcome-fml.xml"), "w.xml", &Options::default()).unwrap();
+    assert_ne!(timed.frames, est.frames);
+}
+
+#[test]
+fn speech_rate_sets_the_length() {
+    let text = example("greeting.xml");
+    let slow = Options {
+        speech_rate: 3.0,
+        ..Options::default()
+    };
+    let (a, _) = synth::synthesize_apml(&text, "g.xml", &Options::default()).unwrap();
+    let (b, _) = synth::synthesize_apml(&text, "g.xml", &slow).unwrap();
+    assert!(b.frames.len() > a.frames.len());
+}
+
+/// Eyebrow raises: frames where F31 peaks above 100.
+fn raises(seq: &FapSequence) -> usize {
+    let t = track(seq, 31);
+    t.windows(3)
+        .filter(|w| w[1] > 100 && w[1] >= w[0] && w[1] > w[2])
+        .count()
+}
+
+#[test]
+fn repetitivity_repeats_and_overall_activation_gates() {
+    let text = r#"<APML>We <emphasis>really</emphasis> mean it, as we have said so many times before, <emphasis level="medium">truly</emphasis>.</APML>"#;
+    let with = |x: Expressivity| {
+        let o = Options {
+            expressivity: x,
+            blinks: false,
+            ..Options::default()
+        };
+        synth::synthesize_apml(text, "r.xml", &o).unwrap().0
+    };
+    let base = raises(&with(Expressivity::default()));
+    assert_eq!(base, 2, "one raise per emphasis");
+    let rep = Expressivity {
+        repetitivity: 1.0,
+        ..Expressivity::default()
+    };
+    assert_eq!(raises(&with(rep)), 6, "three raises per emphasis");
+    let quiet = Expressivity {
+        overall_activation: -1.0,
+        ..Expressivity::default()
+    };
+    assert_eq!(
+        raises(&with(quiet)),
+        1,
+        "only the fully important emphasis fires"
+    );
+}
+
+#[test]
+fn malformed_apml_names_line_column_and_tag() {
+    let bad = tmp("bad.xml");
+    std::fs::write(&bad, "<APML>\n  <affect type=\"sad\">oh no\n</APML>\n").unwrap();
+    let out = bin()
+        .arg("synth")
+        .arg(&bad)
+        .arg("-o")
+        .arg(tmp("bad.fap"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.xml:3:1: <APML>"), "{err}");
+    std::fs::write(
+        &bad,
+        "<APML>\n  <emphasis>x</emphasis>\n  <afect type=\"sad\">y</afect></APML>",
+    )
+    .unwrap();
+    let e = synth::synthesize_apml(
+        &std::fs::read_to_string(&bad).unwrap(),
+        "bad.xml",
+        &Options::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.starts_with("bad.xml:3:3: <afect>") && e.contains("<affect>"),
+        "{e}"
+    );
+}
+
+#[test]
+fn unknown_emotion_word_lists_the_nearest() {
+    let out = bin()
+        .args(["synth", "--emotion", "suspicous", "-o"])
+        .arg(tmp("u.fap"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("unknown emotion word `suspicous`") && err.contains("`suspicious`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn every_fml_tag_of_the_example_is_read() {
+    let doc = apml::parse(&example("welcome-fml.xml"), "welcome-fml.xml").unwrap();
+    let kinds: Vec<&TagKind> = doc.tags.iter().map(|t| &t.kind).collect();
+    assert!(kinds.iter().any(|k| matches!(k, TagKind::Emotion { .. })));
+    assert!(
+        kinds
+            .iter()
+            .any(|k| matches!(k, TagKind::Performative { .. }))
+    );
+    assert!(kinds.iter().any(|k| matches!(k, TagKind::Certainty { .. })));
+    assert!(kinds.iter().any(|k| matches!(k, TagKind::Theme)));
+    assert!(kinds.iter().any(|k| matches!(k, TagKind::Rheme)));
+    assert!(
+        kinds
+            .iter()
+            .filter(|k| matches!(k, TagKind::Emphasis { .. }))
+            .count()
+            >= 3
+    );
+    assert!(
+        kinds
+            .iter()
+            .filter(|k| matches!(k, TagKind::Boundary { .. }))
+            .count()
+            >= 2
+    );
+    assert_eq!(doc.words.len(), 10);
+}
