@@ -8,9 +8,12 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod check;
 mod fit;
-mod inspect;
+pub mod inspect;
 mod pending;
+mod ports;
+mod scan;
 mod synth;
 
 /// An error on its way to the user: already worded, printed once by `main`.
@@ -225,9 +228,14 @@ pub fn run(command: Command) -> CliResult {
         }),
         Command::Play { .. } => pending::not_landed("play", 4),
         Command::Render { .. } => pending::not_landed("render", 7),
-        Command::Check { .. } => pending::not_landed("check", 4),
-        Command::Ports => pending::not_landed("ports", 5),
-        Command::Scan { .. } => pending::not_landed("scan", 5),
+        Command::Check { rig } => check::run(&rig),
+        Command::Ports => ports::run(),
+        Command::Scan {
+            port,
+            protocol,
+            baud,
+            rig: _,
+        } => scan::run(&port, &protocol, baud.as_deref(), None),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { file } => fit::run(&file),
         Command::Bench { .. } => pending::not_landed("bench", 4),
