@@ -15,6 +15,7 @@ pub mod inspect;
 mod pending;
 mod play;
 mod ports;
+mod render;
 mod scan;
 mod synth;
 
@@ -245,7 +246,19 @@ pub fn run(command: Command) -> CliResult {
             duration,
             sim_clock,
         }),
-        Command::Render { .. } => pending::not_landed("render", 7),
+        Command::Render {
+            input,
+            output,
+            sheet,
+            paper_figures,
+            frame,
+        } => render::run(render::Args {
+            input: &input,
+            output: &output,
+            sheet,
+            paper_figures,
+            frame,
+        }),
         Command::Check { rig } => check::run(&rig),
         Command::Ports => ports::run(),
         Command::Scan {
