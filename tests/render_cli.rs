@@ -182,10 +182,11 @@ fn mistakes_get_one_line_and_a_failure_status() {
             vec![
                 "render".into(),
                 "--paper-figures".into(),
+                s(&fap).into(),
                 "-o".into(),
                 s(&d.join("f.png")).into(),
             ],
-            "synthesis",
+            "no input files",
         ),
     ];
     for (args, expect) in cases {
@@ -202,4 +203,53 @@ fn mistakes_get_one_line_and_a_failure_status() {
     let out = animatron(&["render", s(&bad), "-o", s(&d.join("x.png"))]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.fap:"));
+}
+
+#[test]
+fn the_paper_figures_from_the_synthesis() {
+    let d = dir("paper");
+    let png = d.join("figures.png");
+    let out = animatron(&["render", "--paper-figures", "-o", s(&png)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // 4 rows × 3 columns of 200 × 250 cells: 12 + 3 × 212 px wide.
+    let (w, h) = png_size(&std::fs::read(&png).unwrap());
+    assert_eq!(w, 648);
+    assert!(h > 4 * 250, "{h}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("12 panels"));
+}
+
+#[test]
+fn a_rig_sets_the_face_distances() {
+    // The Maestro example face is smaller (MNS0 18 mm instead of 20): the same
+    // frame draws a different picture; a missing rig is a one-line error.
+    let d = dir("rig");
+    let fap = write_surprise(&d);
+    let rig = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/rigs/maestro-face.toml");
+    let (a, b) = (d.join("default.png"), d.join("maestro.png"));
+    assert!(
+        animatron(&["render", s(&fap), "-o", s(&a)])
+            .status
+            .success()
+    );
+    let out = animatron(&["render", s(&fap), "--rig", s(&rig), "-o", s(&b)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let out = animatron(&[
+        "render",
+        s(&fap),
+        "--rig",
+        s(&d.join("none.toml")),
+        "-o",
+        s(&b),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("none.toml"));
 }

@@ -138,6 +138,9 @@ pub enum Command {
         /// Frame to draw for PNG/SVG output
         #[arg(long)]
         frame: Option<usize>,
+        /// Draw the face with this rig's FAPU distances (default: an adult face)
+        #[arg(long)]
+        rig: Option<PathBuf>,
     },
     /// Validate a rig file and print its channel table
     Check {
@@ -252,12 +255,14 @@ pub fn run(command: Command) -> CliResult {
             sheet,
             paper_figures,
             frame,
+            rig,
         } => render::run(render::Args {
             input: &input,
             output: &output,
             sheet,
             paper_figures,
             frame,
+            rig: rig.as_deref(),
         }),
         Command::Check { rig } => check::run(&rig),
         Command::Ports => ports::run(),

@@ -5,10 +5,13 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use super::{CliResult, Failure};
+use crate::mpeg4::fapu::FaceDistances;
 use crate::mpeg4::file::{Parsed, read_fap};
 use crate::mpeg4::frame::{FAP_SLOTS, Held};
-use crate::render::sheet::{SheetOptions, sheet};
+use crate::render::sheet::{PAPER_PANELS, SheetOptions, paper_figures, sheet};
 use crate::render::{FaceOptions, anim, face_picture};
+use crate::rig::Rig;
+use crate::synth::expression::{self, Choice};
 
 /// The arguments of `Command::Render`.
 pub struct Args<'a> {
@@ -17,6 +20,7 @@ pub struct Args<'a> {
     pub sheet: bool,
     pub paper_figures: bool,
     pub frame: Option<usize>,
+    pub rig: Option<&'a Path>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -96,16 +100,46 @@ fn stem(path: &Path) -> String {
 
 pub fn run(a: Args) -> CliResult {
     let format = format_of(a.output)?;
+    // The rig's face sets the FAPU, so a FAP moves its face as far as it
+    // moves the robot.
+    let distances = match a.rig {
+        Some(path) => Rig::load(path)?.face,
+        None => FaceDistances::default(),
+    };
+    let options = FaceOptions::default().with_distances(distances);
+    let sheet_options = SheetOptions {
+        face: SheetOptions::default().face.with_distances(distances),
+        ..SheetOptions::default()
+    };
     if a.paper_figures {
         if !a.input.is_empty() {
             return Err(Failure(
                 "--paper-figures synthesises its own faces; give no input files with it".into(),
             ));
         }
-        return Err(Failure(
-            "`render --paper-figures` needs the expression synthesis, which lands with issue 6"
-                .into(),
-        ));
+        if format == Format::Gif {
+            return Err(Failure(
+                "the paper's figures are one picture: name the output .png or .svg".into(),
+            ));
+        }
+        // Each panel at its apex, at the centre of its profile's ranges (no
+        // seed), as the paper's figures show the profiles.
+        let pic = paper_figures(
+            |p| expression::apex_with(p.emotion, &Choice::centre(p.profile.unwrap_or(0))),
+            &sheet_options,
+        )?;
+        match format {
+            Format::Svg => write(a.output, pic.to_svg().as_bytes())?,
+            _ => write(a.output, &pic.to_png()?)?,
+        }
+        println!(
+            "wrote {} ({}×{} px, {} panels: Figures 1–4)",
+            a.output.display(),
+            pic.width,
+            pic.height,
+            PAPER_PANELS.len()
+        );
+        return Ok(());
     }
     if a.input.is_empty() {
         return Err(Failure(
@@ -128,7 +162,7 @@ pub fn run(a: Args) -> CliResult {
             5..=9 => 3,
             _ => 4,
         };
-        let pic = sheet(&faces, columns, &SheetOptions::default());
+        let pic = sheet(&faces, columns, &sheet_options);
         match format {
             Format::Svg => write(a.output, pic.to_svg().as_bytes())?,
             _ => write(a.output, &pic.to_png()?)?,
@@ -150,7 +184,6 @@ pub fn run(a: Args) -> CliResult {
     }
     let path = &a.input[0];
     let parsed = read(path)?;
-    let options = FaceOptions::default();
     match format {
         Format::Gif => {
             if a.frame.is_some() {
