@@ -432,27 +432,54 @@ pub struct Summary {
 
 /// Count, median, 99th percentile (nearest rank) and maximum of the finite samples.
 pub fn summary(samples: &[f64]) -> Option<Summary> {
-    let mut v: Vec<f64> = samples.iter().copied().filter(|x| x.is_finite()).collect();
+    let w: Vec<(f64, u64)> = samples.iter().map(|&x| (x, 1)).collect();
+    weighted_summary(&w)
+}
+
+/// [`summary`] of (value, count) pairs, e.g. a histogram's buckets.
+pub fn weighted_summary(samples: &[(f64, u64)]) -> Option<Summary> {
+    let mut v: Vec<(f64, u64)> = samples
+        .iter()
+        .copied()
+        .filter(|(x, n)| x.is_finite() && *n > 0)
+        .collect();
     if v.is_empty() {
         return None;
     }
-    v.sort_by(f64::total_cmp);
-    let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let count: u64 = v.iter().map(|(_, n)| n).sum();
+    let rank = |q: f64| {
+        let r = ((q * count as f64).ceil() as u64).clamp(1, count);
+        let mut seen = 0;
+        for &(x, n) in &v {
+            seen += n;
+            if seen >= r {
+                return x;
+            }
+        }
+        v[v.len() - 1].0
+    };
     Some(Summary {
-        count: v.len(),
+        count: count as usize,
         median: rank(0.5),
         p99: rank(0.99),
-        max: v[v.len() - 1],
+        max: v[v.len() - 1].0,
     })
 }
 
 /// Bin counts of the finite samples over [lo, hi] in `bins` equal bins.
 pub fn bin(samples: &[f64], bins: usize) -> (f64, f64, Vec<u64>) {
+    let w: Vec<(f64, u64)> = samples.iter().map(|&x| (x, 1)).collect();
+    bin_weighted(&w, bins)
+}
+
+/// [`bin`] of (value, count) pairs.
+pub fn bin_weighted(samples: &[(f64, u64)], bins: usize) -> (f64, f64, Vec<u64>) {
     let bins = bins.max(1);
-    let finite = samples.iter().copied().filter(|x| x.is_finite());
+    let finite = samples.iter().copied().filter(|(x, _)| x.is_finite());
     let (lo, hi) = finite
         .clone()
-        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        .fold((f64::MAX, f64::MIN), |(a, b), (x, _)| (a.min(x), b.max(x)));
     let (lo, hi) = if lo > hi {
         (0.0, 1.0)
     } else if hi - lo < 1e-9 {
@@ -461,17 +488,29 @@ pub fn bin(samples: &[f64], bins: usize) -> (f64, f64, Vec<u64>) {
         (lo, hi)
     };
     let mut counts = vec![0u64; bins];
-    for x in finite {
+    for (x, n) in finite {
         let i = (((x - lo) / (hi - lo)) * bins as f64) as usize;
-        counts[i.min(bins - 1)] += 1;
+        counts[i.min(bins - 1)] += n;
     }
     (lo, hi, counts)
 }
 
 /// A histogram of tick lateness (or any samples in µs) with its summary.
 pub fn histogram(title: &str, samples_us: &[f64], bins: usize, options: &PlotOptions) -> Picture {
+    let w: Vec<(f64, u64)> = samples_us.iter().map(|&x| (x, 1)).collect();
+    weighted_histogram(title, &w, bins, options)
+}
+
+/// [`histogram`] of (value µs, count) pairs, e.g. the run report's 1 µs
+/// lateness buckets.
+pub fn weighted_histogram(
+    title: &str,
+    samples_us: &[(f64, u64)],
+    bins: usize,
+    options: &PlotOptions,
+) -> Picture {
     let mut pic = Picture::new(options.width, options.height, Colour::rgb(255, 255, 255));
-    let (lo, hi, counts) = bin(samples_us, bins);
+    let (lo, hi, counts) = bin_weighted(samples_us, bins);
     let top = counts.iter().copied().max().unwrap_or(0).max(1) as f64;
     let mut o = options.clone();
     if o.x_label == PlotOptions::default().x_label {
@@ -500,7 +539,7 @@ pub fn histogram(title: &str, samples_us: &[f64], bins: usize, options: &PlotOpt
         items: bars,
     });
     let size = (o.height as f32 / 30.0).clamp(9.0, 14.0);
-    let note = match summary(samples_us) {
+    let note = match weighted_summary(samples_us) {
         Some(s) => format!(
             "n = {}   median {:.1} µs   p99 {:.1} µs   max {:.1} µs",
             s.count, s.median, s.p99, s.max
@@ -516,6 +555,96 @@ pub fn histogram(title: &str, samples_us: &[f64], bins: usize, options: &PlotOpt
         INK,
     ));
     pic
+}
+
+/// [`weighted_histogram`] as PNG bytes.
+pub fn weighted_histogram_png(
+    title: &str,
+    samples_us: &[(f64, u64)],
+    bins: usize,
+    options: &PlotOptions,
+) -> Result<Vec<u8>, RenderError> {
+    weighted_histogram(title, samples_us, bins, options).to_png()
+}
+
+/// One channel of a run as plain numbers (the run report's per-channel
+/// series), for [`channel_position_png`] and [`channel_velocity_png`].
+#[derive(Clone, Copy, Debug)]
+pub struct ChannelSeries<'a> {
+    pub name: &'a str,
+    /// The channel's unit as the rig states it (°, µs, …).
+    pub unit: &'a str,
+    /// Time of the first sample and the sample period, seconds.
+    pub t0: f64,
+    pub dt: f64,
+    pub commanded: &'a [f32],
+    /// NaN where the device reported nothing.
+    pub achieved: &'a [f32],
+    pub velocity: &'a [f32],
+    /// Position limits and the velocity limit (unit per second).
+    pub min: f64,
+    pub max: f64,
+    pub max_velocity: f64,
+}
+
+impl ChannelSeries<'_> {
+    fn points(&self, v: &[f32]) -> Vec<(f64, f64)> {
+        v.iter()
+            .enumerate()
+            .map(|(i, &y)| (self.t0 + i as f64 * self.dt, y as f64))
+            .collect()
+    }
+
+    fn span(&self) -> (f64, f64) {
+        let n = self
+            .commanded
+            .len()
+            .max(self.achieved.len())
+            .max(self.velocity.len());
+        (self.t0, self.t0 + n.saturating_sub(1) as f64 * self.dt)
+    }
+}
+
+/// Commanded and achieved position over time, with the channel's limits dashed.
+pub fn channel_position_png(
+    c: &ChannelSeries,
+    options: &PlotOptions,
+) -> Result<Vec<u8>, RenderError> {
+    let (a, b) = c.span();
+    let cmd = c.points(c.commanded);
+    let ach = c.points(c.achieved);
+    let lo = [(a, c.min), (b, c.min)];
+    let hi = [(a, c.max), (b, c.max)];
+    let mut series = vec![Series::line("commanded", &cmd, SERIES_COLOURS[0])];
+    if ach.iter().any(|(_, y)| y.is_finite()) {
+        series.push(Series::line("achieved", &ach, SERIES_COLOURS[1]));
+    }
+    series.push(Series::dashed("limits", &lo, SERIES_COLOURS[6]));
+    series.push(Series::dashed("", &hi, SERIES_COLOURS[6]));
+    let o = options
+        .clone()
+        .labels("time (s)", &format!("position ({})", c.unit));
+    time_series_png(&format!("{}: position", c.name), &series, None, &o)
+}
+
+/// Commanded velocity over time against ± its limit.
+pub fn channel_velocity_png(
+    c: &ChannelSeries,
+    options: &PlotOptions,
+) -> Result<Vec<u8>, RenderError> {
+    let (a, b) = c.span();
+    let vel = c.points(c.velocity);
+    let up = [(a, c.max_velocity), (b, c.max_velocity)];
+    let down = [(a, -c.max_velocity), (b, -c.max_velocity)];
+    let series = [
+        Series::line("velocity", &vel, SERIES_COLOURS[2]),
+        Series::dashed("limit", &up, SERIES_COLOURS[6]),
+        Series::dashed("", &down, SERIES_COLOURS[6]),
+    ];
+    let o = options
+        .clone()
+        .labels("time (s)", &format!("velocity ({}/s)", c.unit));
+    time_series_png(&format!("{}: velocity", c.name), &series, None, &o)
 }
 
 /// [`histogram`] as PNG bytes.
@@ -557,6 +686,44 @@ mod tests {
         let (lo, hi, c) = bin(&[0.0, 1.0, 2.0, 3.0, 4.0, f64::NAN], 4);
         assert_eq!((lo, hi), (0.0, 4.0));
         assert_eq!(c, vec![1, 1, 1, 2]); // the maximum falls in the last bin
+    }
+
+    #[test]
+    fn weighted_summary_counts_each_bucket_n_times() {
+        // 98 ticks at 10 µs, 1 at 50, 1 at 400: median 10, p99 (rank 99) 50.
+        let s = weighted_summary(&[(50.0, 1), (10.0, 98), (400.0, 1)]).unwrap();
+        assert_eq!((s.count, s.median, s.p99, s.max), (100, 10.0, 50.0, 400.0));
+        let (_, _, c) = bin_weighted(&[(0.0, 3), (10.0, 2)], 2);
+        assert_eq!(c, vec![3, 2]);
+    }
+
+    #[test]
+    fn channel_plots_draw_from_plain_series() {
+        let cmd: Vec<f32> = (0..200).map(|i| (i as f32 * 0.05).sin() * 30.0).collect();
+        let ach = vec![f32::NAN; 200];
+        let c = ChannelSeries {
+            name: "jaw",
+            unit: "°",
+            t0: 0.0,
+            dt: 0.01,
+            commanded: &cmd,
+            achieved: &ach,
+            velocity: &cmd,
+            min: -40.0,
+            max: 40.0,
+            max_velocity: 90.0,
+        };
+        let o = PlotOptions::default().size(300, 200);
+        assert!(
+            channel_position_png(&c, &o)
+                .unwrap()
+                .starts_with(b"\x89PNG")
+        );
+        assert!(
+            channel_velocity_png(&c, &o)
+                .unwrap()
+                .starts_with(b"\x89PNG")
+        );
     }
 
     #[test]
