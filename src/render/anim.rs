@@ -12,7 +12,8 @@ use std::io::Write;
 use color_quant::NeuQuant;
 use tiny_skia::Pixmap;
 
-use super::scene::Picture;
+use super::face::Palette;
+use super::scene::{Colour, Picture};
 use super::{FaceOptions, RenderError, face_picture};
 use crate::mpeg4::frame::{FAP_SLOTS, FapSequence, Held};
 
@@ -215,6 +216,81 @@ fn changed_box(a: &[u8], b: &[u8], w: usize, h: usize) -> Option<(usize, usize, 
     Some((x0, y0, x1, y1))
 }
 
+/// Every palette colour, the sheet's paper and ink, and the blends between
+/// each pair: anti-aliased edges are such blends, so a palette trained on
+/// this swatch as well as on sample frames has a colour for every edge, even
+/// of features the samples do not show (an open mouth, closed lids).
+pub fn palette_swatch(p: &Palette) -> Pixmap {
+    let colours = [
+        p.background,
+        p.skin,
+        p.skin_line,
+        p.neck,
+        p.shirt,
+        p.hair,
+        p.brow,
+        p.eye_white,
+        p.iris,
+        p.pupil,
+        p.lid_line,
+        p.lips,
+        p.lip_line,
+        p.mouth,
+        p.teeth,
+        p.tongue,
+        p.blush.mix(p.skin, 0.7),
+        Colour::rgb(255, 255, 255),
+        Colour::rgb(34, 38, 46),
+        Colour::rgb(200, 204, 210),
+    ];
+    const STEPS: usize = 6;
+    let mut px = Vec::new();
+    for (i, a) in colours.iter().enumerate() {
+        for b in &colours[i..] {
+            for k in 0..STEPS {
+                let c = a.mix(*b, k as f32 / (STEPS - 1) as f32);
+                px.extend_from_slice(&[c.r, c.g, c.b, 255]);
+            }
+        }
+    }
+    let n = px.len() / 4;
+    Pixmap::from_vec(
+        px,
+        tiny_skia::IntSize::from_wh(n as u32, 1).expect("non-empty swatch"),
+    )
+    .expect("the swatch's size matches its data")
+}
+
+/// Any pictures of one size (e.g. a [`side_by_side`](super::side_by_side)
+/// per frame: what was asked beside what the robot shows) as a GIF, each shown
+/// for its seconds. The palette comes from the first picture and the face
+/// palette's swatch.
+pub fn write_pictures_gif<W: Write>(
+    out: W,
+    frames: impl IntoIterator<Item = (Picture, f64)>,
+    palette: &Palette,
+) -> Result<(usize, f64), RenderError> {
+    let mut frames = frames.into_iter();
+    let Some((first, secs)) = frames.next() else {
+        return Err(RenderError::Empty("no pictures for the GIF".into()));
+    };
+    let mut pixmap = first.to_pixmap()?;
+    let samples = [pixmap.clone(), palette_swatch(palette)];
+    let mut writer = GifWriter::new(out, first.width, first.height, &samples)?;
+    writer.add(&pixmap, secs)?;
+    for (pic, secs) in frames {
+        if (pic.width, pic.height) != (first.width, first.height) {
+            return Err(RenderError::Size {
+                width: pic.width,
+                height: pic.height,
+            });
+        }
+        pic.draw_into(&mut pixmap);
+        writer.add(&pixmap, secs)?;
+    }
+    writer.finish()
+}
+
 /// How long each frame of a sequence shows: until the next frame's number,
 /// and one frame period for the last.
 pub fn frame_durations(seq: &FapSequence) -> Vec<f64> {
@@ -254,6 +330,7 @@ pub fn write_gif(
     for i in picks {
         samples.push(draw(&states[i]).to_pixmap()?);
     }
+    samples.push(palette_swatch(&options.palette));
     let mut writer = GifWriter::new(out, options.width, options.height, &samples)?;
     let mut pixmap = Pixmap::new(options.width, options.height).ok_or(RenderError::Size {
         width: options.width,
@@ -372,6 +449,25 @@ mod tests {
             // Palette error only: a few levels per channel on average.
             assert!((diff as f64 / screen.len() as f64) < 4.0, "{v}");
         }
+    }
+
+    #[test]
+    fn pictures_gif_takes_side_by_side_frames() {
+        use crate::render::sheet::{SheetOptions, side_by_side};
+        let o = SheetOptions {
+            face: small(),
+            ..SheetOptions::default()
+        };
+        let frames = (0..3).map(|k| {
+            let mut asked = FapFrame::new(k);
+            asked.set(3, 300 * k as i32);
+            let mut shown = FapFrame::new(k);
+            shown.set(3, 200 * k as i32);
+            (side_by_side(("asked", &asked), ("shown", &shown), &o), 0.04)
+        });
+        let mut out = Vec::new();
+        let (n, secs) = write_pictures_gif(&mut out, frames, &o.face.palette).unwrap();
+        assert_eq!((n, secs), (3, 0.12));
     }
 
     #[test]
