@@ -1,9 +1,115 @@
-//! `animatron inspect FILE`.
+//! `animatron inspect FILE`: the summary of a .fap or .bap file.
 
+use std::fmt::Write as _;
 use std::path::Path;
 
-use super::CliResult;
+use super::{CliResult, Failure};
+use crate::mpeg4::file::{self, Kind, Parsed};
+use crate::mpeg4::summary::{self, ParamStats};
 
-pub fn run(_file: &Path) -> CliResult {
-    super::pending::not_landed("inspect", 2)
+pub fn run(path: &Path) -> CliResult {
+    let text = describe(path)?;
+    print!("{text}");
+    Ok(())
+}
+
+/// The whole report as text (warnings go to stderr as they are found).
+pub fn describe(path: &Path) -> Result<String, Failure> {
+    let Some(kind) = Kind::from_path(path) else {
+        return capture(path);
+    };
+    Ok(match kind {
+        Kind::Fap => report(path, "FAP", &file::read_fap(path)?, false),
+        Kind::Bap => report(path, "BAP", &file::read_bap(path)?, true),
+    })
+}
+
+/// A file that is not .fap/.bap: a capture, if its first line says so.
+fn capture(path: &Path) -> Result<String, Failure> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    if !text.starts_with("# animatron-sim serial capture") {
+        return Err(Failure(format!(
+            "{}: expected a .fap or .bap file, or a capture starting `# animatron-sim serial capture v1`",
+            path.display()
+        )));
+    }
+    let c = animatron_sim::capture::Capture::parse(&text)
+        .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    let s = crate::bus::capture::summarise(&c);
+    let mut out = String::new();
+    let _ = writeln!(out, "file:     {}", path.display());
+    let _ = writeln!(out, "kind:     serial capture at {} baud", s.baud);
+    let _ = writeln!(out, "duration: {:.3} s", s.duration_s);
+    let _ = writeln!(out, "requests: {} ({} bytes)", s.requests, s.request_bytes);
+    let _ = writeln!(out, "replies:  {} ({} bytes)", s.replies, s.reply_bytes);
+    let _ = writeln!(out, "line:     {:.1} % busy", s.line_load * 100.0);
+    if !s.dynamixel.is_empty() {
+        let _ = writeln!(out, "Dynamixel packets:");
+        for (name, n) in &s.dynamixel {
+            let _ = writeln!(out, "  {name:<12} {n}");
+        }
+    }
+    Ok(out)
+}
+
+fn report<const N: usize>(path: &Path, kind: &str, p: &Parsed<N>, degrees: bool) -> String {
+    for w in &p.warnings {
+        eprintln!("animatron: {w}");
+    }
+    let seq = &p.sequence;
+    let mut out = String::new();
+    let _ = writeln!(out, "file:     {}", path.display());
+    let _ = writeln!(
+        out,
+        "kind:     {kind} (version {}, {} mask tokens)",
+        p.version, p.mask_tokens
+    );
+    let _ = writeln!(out, "name:     {}", seq.name);
+    let _ = writeln!(out, "fps:      {}", seq.fps);
+    let _ = writeln!(out, "frames:   {}", seq.frames.len());
+    let _ = writeln!(out, "duration: {:.3} s", seq.duration());
+    table(&mut out, &summary::stats(seq), degrees);
+    out
+}
+
+fn table(out: &mut String, stats: &[ParamStats], degrees: bool) {
+    let moving: Vec<&ParamStats> = stats.iter().filter(|s| s.moves()).collect();
+    let still = stats.len() - moving.len();
+    let _ = writeln!(
+        out,
+        "moving:   {} parameter{} ({still} set but still)",
+        moving.len(),
+        if moving.len() == 1 { "" } else { "s" }
+    );
+    if moving.is_empty() {
+        return;
+    }
+    let width = moving
+        .iter()
+        .map(|s| s.name.len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let _ = write!(
+        out,
+        "{:>5}  {:<width$}  {:<9} {:>8} {:>8} {:>10}",
+        "#", "name", "unit", "min", "max", "mean"
+    );
+    if degrees {
+        let _ = write!(out, "  {:>17}", "range (deg)");
+    }
+    out.push('\n');
+    for s in moving {
+        let _ = write!(
+            out,
+            "{:>5}  {:<width$}  {:<9} {:>8} {:>8} {:>10.1}",
+            s.number, s.name, s.unit, s.min, s.max, s.mean
+        );
+        if degrees && s.unit == "1e-5 rad" {
+            let deg = |v: i32| (v as f64 * 1e-5).to_degrees();
+            let _ = write!(out, "  {:>8.2}..{:.2}", deg(s.min), deg(s.max));
+        }
+        out.push('\n');
+    }
 }
