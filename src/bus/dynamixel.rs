@@ -151,7 +151,8 @@ pub struct Timing {
     /// Return Delay Time written at start, in the servo's 2 µs units.
     pub return_delay: u8,
     /// Added to the computed wire time of a read before giving up: covers
-    /// the USB adapter's latency (1 ms with FTDI's latency timer at 1).
+    /// the USB adapter's latency (1 ms with FTDI's latency timer at 1) and
+    /// a host that is busy with other work.
     pub margin: Duration,
 }
 
@@ -159,7 +160,7 @@ impl Default for Timing {
     fn default() -> Self {
         Timing {
             return_delay: 0,
-            margin: Duration::from_micros(1500),
+            margin: Duration::from_micros(2500),
         }
     }
 }
@@ -253,13 +254,20 @@ impl Dynamixel {
         self.client
             .write_instruction(id, instruction_id::PING, 0, |_| {})
             .ok()?;
-        let st = self.client.read_status_response_deadline(deadline).ok()?;
-        let p = st.parameters();
-        (st.packet_id() == id && p.len() >= 3).then(|| Found {
-            id,
-            model: u16::from_le_bytes([p[0], p[1]]),
-            firmware: p[2],
-        })
+        loop {
+            match self.client.read_status_response_deadline(deadline) {
+                Ok(st) => {
+                    let p = st.parameters();
+                    break (st.packet_id() == id && p.len() >= 3).then(|| Found {
+                        id,
+                        model: u16::from_le_bytes([p[0], p[1]]),
+                        firmware: p[2],
+                    });
+                }
+                Err(e) if early_timeout(&e, deadline) => continue,
+                Err(_) => break None,
+            }
+        }
     }
 
     /// Ping with the feedback margin: what the loop uses to probe a servo
@@ -324,51 +332,11 @@ impl Dynamixel {
             });
         }
         for i in 0..self.slots.len() {
-            let s = self.slots[i].setup.clone();
-            if missing.contains(&s.id) {
+            if missing.contains(&self.slots[i].setup.id) {
                 self.slots[i].misses = u32::MAX / 2;
                 continue;
             }
-            // EEPROM items (below 64) are writable only with torque off.
-            self.write_u8(s.id, addr::TORQUE_ENABLE, 0, "torque off")?;
-            self.write_u8(
-                s.id,
-                addr::RETURN_DELAY_TIME,
-                self.timing.return_delay,
-                "return delay time",
-            )?;
-            self.write_u32(
-                s.id,
-                addr::MIN_POSITION_LIMIT,
-                s.min.max(0) as u32,
-                "min position limit",
-            )?;
-            self.write_u32(
-                s.id,
-                addr::MAX_POSITION_LIMIT,
-                s.max.max(0) as u32,
-                "max position limit",
-            )?;
-            self.write_u32(
-                s.id,
-                addr::PROFILE_ACCELERATION,
-                s.profile_acceleration,
-                "profile acceleration",
-            )?;
-            self.write_u32(
-                s.id,
-                addr::PROFILE_VELOCITY,
-                s.profile_velocity,
-                "profile velocity",
-            )?;
-            let present = self.read_u32(s.id, addr::PRESENT_POSITION, "present position")? as i32;
-            // Goal = present before torque on: the servo holds where it is.
-            self.write_u32(s.id, addr::GOAL_POSITION, present as u32, "goal position")?;
-            self.write_u8(s.id, addr::TORQUE_ENABLE, 1, "torque on")?;
-            self.slots[i].feedback = Some(Feedback {
-                position: present,
-                ..Feedback::default()
-            });
+            self.setup_servo(i)?;
         }
         self.goals.clear();
         for s in &self.slots {
@@ -378,6 +346,60 @@ impl Dynamixel {
             });
         }
         Ok((found, missing))
+    }
+
+    /// Bring one servo to a known state: torque off, Return Delay Time,
+    /// position limits, profile, Goal Position = Present Position, torque on.
+    /// Used at start and when a servo comes back after a brown-out (its
+    /// control table is then at factory defaults: torque off, 500 µs delay).
+    fn setup_servo(&mut self, i: usize) -> Result<(), DxlError> {
+        let s = self.slots[i].setup.clone();
+        // EEPROM items (below 64) are writable only with torque off.
+        self.write_u8(s.id, addr::TORQUE_ENABLE, 0, "torque off")?;
+        self.write_u8(
+            s.id,
+            addr::RETURN_DELAY_TIME,
+            self.timing.return_delay,
+            "return delay time",
+        )?;
+        self.write_u32(
+            s.id,
+            addr::MIN_POSITION_LIMIT,
+            s.min.max(0) as u32,
+            "min position limit",
+        )?;
+        self.write_u32(
+            s.id,
+            addr::MAX_POSITION_LIMIT,
+            s.max.max(0) as u32,
+            "max position limit",
+        )?;
+        self.write_u32(
+            s.id,
+            addr::PROFILE_ACCELERATION,
+            s.profile_acceleration,
+            "profile acceleration",
+        )?;
+        self.write_u32(
+            s.id,
+            addr::PROFILE_VELOCITY,
+            s.profile_velocity,
+            "profile velocity",
+        )?;
+        let present = self.read_u32(s.id, addr::PRESENT_POSITION, "present position")? as i32;
+        // Goal = present before torque on: the servo holds where it is.
+        self.write_u32(s.id, addr::GOAL_POSITION, present as u32, "goal position")?;
+        self.write_u8(s.id, addr::TORQUE_ENABLE, 1, "torque on")?;
+        self.slots[i].feedback = Some(Feedback {
+            position: present,
+            ..Feedback::default()
+        });
+        Ok(())
+    }
+
+    /// The id of servo `i` (rig order).
+    pub fn id(&self, i: usize) -> u8 {
+        self.slots.get(i).map_or(0, |s| s.setup.id)
     }
 
     /// The servos in rig order.
@@ -445,9 +467,11 @@ impl Dynamixel {
             }
         }
         let mut answered = 0;
-        for _ in 0..n {
+        let mut packets = 0;
+        while packets < n {
             match self.client.read_status_response_deadline(deadline) {
                 Ok(st) => {
+                    packets += 1;
                     let id = st.packet_id();
                     let p = st.parameters();
                     let alert = st.alert();
@@ -467,7 +491,12 @@ impl Dynamixel {
                     }
                 }
                 // A corrupted reply: the others may still be good.
-                Err(ReadError::InvalidMessage(_)) | Err(ReadError::MotorError(_)) => continue,
+                Err(ReadError::InvalidMessage(_)) | Err(ReadError::MotorError(_)) => packets += 1,
+                // Timed out: whoever has not answered by now will not.
+                // serial2 waits in whole milliseconds: with less than 1 ms
+                // left it reports a timeout at once. Keep reading until our
+                // own deadline has really passed.
+                Err(e) if early_timeout(&e, deadline) => continue,
                 // Timed out: whoever has not answered by now will not.
                 Err(_) => break,
             }
@@ -475,14 +504,17 @@ impl Dynamixel {
         Ok(answered)
     }
 
-    /// Ping the servos that left the Sync Read list; one that answers comes
-    /// back. Call it at a low rate (the loop backs off between probes).
+    /// Ping the servos that left the Sync Read list; one that answers is
+    /// set up again (it may have browned out and lost its settings) and
+    /// comes back. Its own profile limits then carry it from where it is to
+    /// the next goal no faster than the rig allows. Call it at a low rate
+    /// (the bus backs off between probes).
     pub fn probe_missing(&mut self) -> usize {
         let mut back = 0;
         for i in 0..self.slots.len() {
             if self.slots[i].misses >= 3 {
                 let id = self.slots[i].setup.id;
-                if self.ping(id).is_some() {
+                if self.ping(id).is_some() && self.setup_servo(i).is_ok() {
                     self.slots[i].misses = 0;
                     back += 1;
                 }
@@ -511,12 +543,18 @@ impl Dynamixel {
             if !ok {
                 continue;
             }
-            if let Ok(st) = self.client.read_status_response_deadline(deadline)
-                && st.packet_id() == id
-                && !st.parameters().is_empty()
-            {
-                self.slots[i].hardware_error = st.parameters()[0];
-                self.slots[i].alert = false;
+            loop {
+                match self.client.read_status_response_deadline(deadline) {
+                    Ok(st) => {
+                        if st.packet_id() == id && !st.parameters().is_empty() {
+                            self.slots[i].hardware_error = st.parameters()[0];
+                            self.slots[i].alert = false;
+                        }
+                        break;
+                    }
+                    Err(e) if early_timeout(&e, deadline) => continue,
+                    Err(_) => break,
+                }
             }
         }
     }
@@ -567,6 +605,14 @@ impl Dynamixel {
     }
 }
 
+/// serial2 waits in whole milliseconds, so with less than 1 ms left before
+/// `deadline` a read reports a timeout at once; such a timeout is early and
+/// the read should go on.
+fn early_timeout(e: &ReadError, deadline: Instant) -> bool {
+    matches!(e, ReadError::Io(io) if io.kind() == io::ErrorKind::TimedOut)
+        && Instant::now() < deadline
+}
+
 /// Try a transfer twice: a single corrupted byte on a long cable should not
 /// abort a start-up.
 fn retry<T>(mut f: impl FnMut() -> Result<T, TransferError>) -> Result<T, TransferError> {
@@ -597,5 +643,215 @@ mod tests {
             hardware_error_names(0b10_0100).collect::<Vec<_>>(),
             ["overheating", "overload"]
         );
+    }
+}
+
+/// A fault as the backend saw it; kept in a preallocated list so noting
+/// one on the tick path does not allocate, and worded only after the run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Event {
+    MissingAtStart { id: u8 },
+    StoppedAnswering { id: u8, at: Duration },
+    AnsweringAgain { id: u8, at: Duration },
+    HardwareError { id: u8, bits: u8, at: Duration },
+}
+
+impl std::fmt::Display for Event {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Event::MissingAtStart { id } => write!(
+                f,
+                "servo {id} did not answer at start; the others run without it"
+            ),
+            Event::StoppedAnswering { id, at } => write!(
+                f,
+                "servo {id} stopped answering at {:.2} s",
+                at.as_secs_f64()
+            ),
+            Event::AnsweringAgain { id, at } => write!(
+                f,
+                "servo {id} answers again since {:.2} s",
+                at.as_secs_f64()
+            ),
+            Event::HardwareError { id, bits, at } => {
+                write!(f, "servo {id} hardware error at {:.2} s:", at.as_secs_f64())?;
+                for n in hardware_error_names(bits) {
+                    write!(f, " {n}")?;
+                }
+                write!(
+                    f,
+                    " (it cut its own torque; `animatron` reboots it only when asked)"
+                )
+            }
+        }
+    }
+}
+
+const MAX_EVENTS: usize = 256;
+
+/// The loop's view of this backend: targets and positions as `f64` ticks.
+///
+/// Feedback is read every `feedback_every`-th tick (the others reuse the
+/// last reading); servos that dropped out are probed with a backoff that
+/// doubles up to once a second; Hardware Error Status is read about once a
+/// second. A servo that stops answering reads NaN and is reported once, as
+/// an [`Event`]; the others keep running. Only a failure of the port itself
+/// is an error to the loop.
+pub struct DynamixelBus {
+    pub dxl: Dynamixel,
+    /// Read feedback on one tick in this many (1 = every tick).
+    pub feedback_every: u32,
+    /// Host limits times this margin become the servo's own profile, so the
+    /// servo's profile never fights the host's ramp but still stops a runaway.
+    pub profile_margin: f64,
+    calls: u32,
+    started: Instant,
+    probe_at: Instant,
+    probe_backoff: Duration,
+    errors_at: Instant,
+    /// Per servo: was it answering at the last read, and its last error bits.
+    answering: Vec<bool>,
+    reported_bits: Vec<u8>,
+    events: Vec<Event>,
+}
+
+impl DynamixelBus {
+    pub fn new(dxl: Dynamixel) -> Self {
+        let now = Instant::now();
+        DynamixelBus {
+            dxl,
+            feedback_every: 1,
+            profile_margin: 1.25,
+            calls: 0,
+            started: now,
+            probe_at: now,
+            probe_backoff: Duration::from_millis(50),
+            errors_at: now + Duration::from_secs(1),
+            answering: Vec::new(),
+            reported_bits: Vec::new(),
+            events: Vec::with_capacity(MAX_EVENTS),
+        }
+    }
+
+    fn note(&mut self, e: Event) {
+        if self.events.len() < MAX_EVENTS {
+            self.events.push(e);
+        }
+    }
+
+    /// The faults so far.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+}
+
+fn io_error(e: DxlError) -> super::BusError {
+    match e {
+        DxlError::Write(WriteError::Write(io)) | DxlError::Write(WriteError::DiscardBuffer(io)) => {
+            super::BusError::Io(io)
+        }
+        DxlError::Open { source, .. } => super::BusError::Io(source),
+        other => super::BusError::Io(io::Error::other(other.to_string())),
+    }
+}
+
+impl super::Bus for DynamixelBus {
+    fn start(
+        &mut self,
+        channels: &[super::BusChannel],
+        present: &mut [f64],
+    ) -> Result<(), super::BusError> {
+        let setups: Vec<ServoSetup> = channels
+            .iter()
+            .map(|c| ServoSetup {
+                id: c.id.min(252) as u8,
+                model: None,
+                min: c.min.floor().clamp(0.0, 4095.0) as i32,
+                max: c.max.ceil().clamp(0.0, 4095.0) as i32,
+                profile_velocity: super::protocol2::profile_velocity(
+                    c.max_velocity * self.profile_margin,
+                ),
+                profile_acceleration: super::protocol2::profile_acceleration(
+                    c.max_acceleration * self.profile_margin,
+                ),
+            })
+            .collect();
+        let (_, missing) = self.dxl.start(&setups).map_err(io_error)?;
+        self.started = Instant::now();
+        self.answering = setups.iter().map(|s| !missing.contains(&s.id)).collect();
+        self.reported_bits = vec![0; setups.len()];
+        for id in missing {
+            self.note(Event::MissingAtStart { id });
+        }
+        for (i, p) in present.iter_mut().enumerate() {
+            *p = self.dxl.feedback(i).map_or(f64::NAN, |f| f.position as f64);
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, targets: &[f64]) -> Result<(), super::BusError> {
+        let mut goals = [0i32; 253];
+        let n = targets.len().min(253);
+        for (g, &t) in goals.iter_mut().zip(&targets[..n]) {
+            *g = t.round() as i32;
+        }
+        self.dxl.write_goals(&goals[..n]).map_err(io_error)
+    }
+
+    fn read(&mut self, present: &mut [f64]) -> Result<bool, super::BusError> {
+        self.calls = self.calls.wrapping_add(1);
+        let now = Instant::now();
+        let at = now - self.started;
+        if now >= self.probe_at {
+            if self.dxl.probe_missing() > 0 {
+                self.probe_backoff = Duration::from_millis(50);
+            } else {
+                self.probe_backoff = (self.probe_backoff * 2).min(Duration::from_secs(1));
+            }
+            self.probe_at = now + self.probe_backoff;
+        }
+        let n = present.len().min(self.answering.len());
+        if now >= self.errors_at || (0..n).any(|i| self.dxl.alert(i)) {
+            self.dxl.read_hardware_errors();
+            self.errors_at = now + Duration::from_secs(1);
+        }
+        if self.calls.is_multiple_of(self.feedback_every.max(1)) {
+            self.dxl.read_feedback().map_err(io_error)?;
+        }
+        for (i, p) in present.iter_mut().enumerate().take(n) {
+            let id = self.dxl.id(i);
+            let misses = self.dxl.misses(i);
+            *p = match self.dxl.feedback(i) {
+                Some(f) if misses == 0 => f.position as f64,
+                _ => f64::NAN,
+            };
+            // One late reply is noise on a busy line; a servo counts as gone
+            // once it has left the read list (three misses in a row).
+            let answering = misses < 3 && self.dxl.feedback(i).is_some();
+            if answering != self.answering[i] {
+                self.answering[i] = answering;
+                self.note(if answering {
+                    Event::AnsweringAgain { id, at }
+                } else {
+                    Event::StoppedAnswering { id, at }
+                });
+            }
+            let bits = self.dxl.hardware_error(i);
+            if bits != self.reported_bits[i] {
+                self.reported_bits[i] = bits;
+                if bits != 0 {
+                    self.note(Event::HardwareError { id, bits, at });
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    fn torque(&mut self, on: bool) -> Result<(), super::BusError> {
+        self.dxl.torque(on).map_err(io_error)
+    }
+
+    fn faults(&mut self) -> Vec<String> {
+        self.events.iter().map(|e| e.to_string()).collect()
     }
 }

@@ -323,6 +323,102 @@ impl<P: std::io::Read + std::io::Write> Maestro<P> {
     }
 }
 
+/// The loop's view of a Maestro: targets in quarter-µs as `f64`. The board
+/// has no position feedback, so `read` reports none and the loop ramps from
+/// each channel's configured home; the board's own speed and acceleration
+/// limits are set from the channel's limits before the first target (the
+/// first move after power-up ignores them, so the host's ramp matters).
+pub struct MaestroBus<P: std::io::Read + std::io::Write + Send> {
+    pub maestro: Maestro<P>,
+    /// Poll Get Errors on one call to `read` in this many.
+    pub errors_every: u32,
+    calls: u32,
+    errors_seen: u16,
+    faults: Vec<(u32, u16)>,
+    targets: Vec<u16>,
+}
+
+impl<P: std::io::Read + std::io::Write + Send> MaestroBus<P> {
+    pub fn new(maestro: Maestro<P>) -> Self {
+        MaestroBus {
+            maestro,
+            errors_every: 50,
+            calls: 0,
+            errors_seen: 0,
+            faults: Vec::with_capacity(64),
+            targets: Vec::with_capacity(24),
+        }
+    }
+}
+
+impl<P: std::io::Read + std::io::Write + Send> super::Bus for MaestroBus<P> {
+    fn start(
+        &mut self,
+        channels: &[super::BusChannel],
+        present: &mut [f64],
+    ) -> Result<(), super::BusError> {
+        // Native units are quarter-µs: the board's speed unit is
+        // (0.25 µs)/(10 ms) = native/10 ms, its acceleration unit
+        // (0.25 µs)/(10 ms)/(80 ms) = native per 0.8 ms².
+        let setups: Vec<ChannelSetup> = channels
+            .iter()
+            .map(|c| ChannelSetup {
+                channel: c.id.min(23) as u8,
+                speed: speed_units(c.max_velocity / 4.0),
+                acceleration: acceleration_units(c.max_acceleration / 4.0),
+            })
+            .collect();
+        let errors = self.maestro.start(&setups)?;
+        if errors != 0 {
+            self.faults.push((0, errors));
+        }
+        self.targets = vec![0; channels.len()];
+        present.fill(f64::NAN);
+        Ok(())
+    }
+
+    fn write(&mut self, targets: &[f64]) -> Result<(), super::BusError> {
+        for (t, &v) in self.targets.iter_mut().zip(targets) {
+            *t = v.round().clamp(0.0, 16383.0) as u16;
+        }
+        Ok(self.maestro.write_targets(&self.targets)?)
+    }
+
+    fn read(&mut self, _present: &mut [f64]) -> Result<bool, super::BusError> {
+        self.calls = self.calls.wrapping_add(1);
+        if self.calls.is_multiple_of(self.errors_every.max(1)) {
+            let e = self.maestro.errors()?;
+            if e != 0 && e != self.errors_seen && self.faults.len() < self.faults.capacity() {
+                self.faults.push((self.calls, e));
+            }
+            self.errors_seen = e;
+        }
+        Ok(false)
+    }
+
+    fn torque(&mut self, on: bool) -> Result<(), super::BusError> {
+        if !on {
+            // Target 0 stops the pulses: a hobby servo then goes limp.
+            self.targets.fill(0);
+            self.maestro.write_targets(&self.targets)?;
+        }
+        Ok(())
+    }
+
+    fn faults(&mut self) -> Vec<String> {
+        self.faults
+            .iter()
+            .map(|&(call, bits)| {
+                let names: Vec<&str> = error_names(bits).collect();
+                format!(
+                    "Maestro reported errors 0x{bits:04x} ({}) at poll {call}",
+                    names.join(", ")
+                )
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,6 +19,7 @@
 pub mod can;
 pub mod capture;
 pub mod dynamixel;
+pub mod hw;
 pub mod maestro;
 pub mod memory;
 pub mod ports;
@@ -77,6 +78,13 @@ pub trait Bus: Send {
 
     /// Torque on or off on every channel.
     fn torque(&mut self, on: bool) -> Result<(), BusError>;
+
+    /// The faults seen during the run, each once, worded for the operator
+    /// with its device and kind (`servo 5 stopped answering at 1.23 s`).
+    /// Called after the run, off the tick path.
+    fn faults(&mut self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 impl<B: Bus + ?Sized> Bus for Box<B> {
@@ -91,5 +99,8 @@ impl<B: Bus + ?Sized> Bus for Box<B> {
     }
     fn torque(&mut self, on: bool) -> Result<(), BusError> {
         (**self).torque(on)
+    }
+    fn faults(&mut self) -> Vec<String> {
+        (**self).faults()
     }
 }

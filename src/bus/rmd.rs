@@ -340,3 +340,84 @@ impl<P: super::can::CanPort> Rmd<P> {
         self.misses.get(i).copied().unwrap_or(0)
     }
 }
+
+/// The loop's view of an RMD chain: targets in 0.01° as `f64`. Every tick
+/// sends 0xA4 with the channel's speed cap; the replies are the feedback.
+pub struct RmdBus<P: super::can::CanPort> {
+    pub rmd: Rmd<P>,
+    angles: Vec<i32>,
+    faults: Vec<String>,
+}
+
+impl<P: super::can::CanPort> RmdBus<P> {
+    pub fn new(rmd: Rmd<P>) -> Self {
+        RmdBus {
+            rmd,
+            angles: Vec::new(),
+            faults: Vec::new(),
+        }
+    }
+}
+
+impl<P: super::can::CanPort> super::Bus for RmdBus<P> {
+    fn start(
+        &mut self,
+        channels: &[super::BusChannel],
+        present: &mut [f64],
+    ) -> Result<(), super::BusError> {
+        let motors: Vec<MotorSetup> = channels
+            .iter()
+            .map(|c| MotorSetup {
+                id: c.id.clamp(1, 32) as u8,
+                // Native units are 0.01°: cdeg/s to dps, rounded down, at least 1.
+                max_dps: (c.max_velocity / 100.0).floor().clamp(1.0, u16::MAX as f64) as u16,
+                // Stop by itself after 10 missed ticks' worth of silence.
+                watchdog_ms: 200,
+            })
+            .collect();
+        let missing = self.rmd.start(&motors)?;
+        for id in missing {
+            self.faults.push(format!(
+                "RMD motor {id} did not answer at start; the others run without it"
+            ));
+        }
+        self.angles = vec![0; channels.len()];
+        for (i, p) in present.iter_mut().enumerate() {
+            *p = self
+                .rmd
+                .feedback(i)
+                .map_or(f64::NAN, |f| f.angle_centideg as f64);
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, targets: &[f64]) -> Result<(), super::BusError> {
+        for (a, &t) in self.angles.iter_mut().zip(targets) {
+            *a = t.round() as i32;
+        }
+        self.rmd.write_positions(&self.angles)?;
+        Ok(())
+    }
+
+    fn read(&mut self, present: &mut [f64]) -> Result<bool, super::BusError> {
+        // The 0xA4 replies of this tick's write are the feedback.
+        for (i, p) in present.iter_mut().enumerate() {
+            *p = match self.rmd.feedback(i) {
+                Some(f) if self.rmd.misses(i) == 0 => f.angle_centideg as f64,
+                _ => f64::NAN,
+            };
+        }
+        Ok(true)
+    }
+
+    fn torque(&mut self, on: bool) -> Result<(), super::BusError> {
+        if !on {
+            self.rmd.motors_off()?;
+        }
+        Ok(())
+    }
+
+    fn faults(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.faults)
+    }
+}

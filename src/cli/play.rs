@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::{CliResult, Failure};
+use crate::bus::hw::{self, Target};
 use crate::bus::{Bus, sim};
 use crate::control::clock::{self, Clock, SimClock};
 use crate::control::{Input, RunControl, RunOptions, RunReport, Sampler, Timeline, rt, signal};
@@ -69,23 +70,25 @@ pub fn record_path(base: &Path, rig: &Rig, bus: usize) -> PathBuf {
 pub fn run(args: Args) -> CliResult {
     let rig = Rig::load(&args.rig).map_err(|e| Failure(e.to_string()))?;
     let timeline = read_input(&args.input)?;
-    match args.bus.as_deref() {
-        Some("sim") => {}
+    let target = match args.bus.as_deref() {
+        Some("sim") => Target::Emulated,
         Some(other) => {
             return Err(Failure(format!(
                 "unknown --bus `{other}`; the only replacement bus is `sim`"
             )));
         }
-        None => {
+        None if args.sim_clock => {
             return Err(Failure(
-                "playing on hardware needs the serial and CAN backends, which land with issue 5; use --bus sim to run on the simulator"
-                    .into(),
+                "--sim-clock runs on the simulator only; add --bus sim".into(),
             ));
         }
-    }
-    if let Some(b) = rig.buses.iter().find(|b| b.kind != BusKind::Dynamixel) {
+        None => Target::Hardware,
+    };
+    if args.sim_clock
+        && let Some(b) = rig.buses.iter().find(|b| b.kind != BusKind::Dynamixel)
+    {
         return Err(Failure(format!(
-            "bus `{}` is a {} bus: `play --bus sim` emulates Dynamixel buses so far; Maestro and RMD emulation lands with issue 5",
+            "bus `{}` is a {} bus: --sim-clock emulates Dynamixel buses in process only; drop --sim-clock to run it on the emulator in real time",
             b.name, b.kind
         )));
     }
@@ -105,14 +108,14 @@ pub fn run(args: Args) -> CliResult {
     };
     let report = if args.sim_clock {
         let clocks: Vec<SimClock> = rig.buses.iter().map(|_| SimClock::new()).collect();
-        go(&rig, &args, sampler, clocks, &options)?
+        go(&rig, &args, sampler, clocks, &options, None)?
     } else {
         if let Err(w) = rt::lock_memory() {
             eprintln!("animatron: warning: {w}");
         }
         let c = clock::monotonic();
         let clocks = rig.buses.iter().map(|_| c.clone()).collect();
-        go(&rig, &args, sampler, clocks, &options)?
+        go(&rig, &args, sampler, clocks, &options, Some(target))?
     };
     for b in &report.buses {
         if b.scheduling.contains("refused") {
@@ -146,10 +149,10 @@ fn go<C: Clock>(
     sampler: Arc<Sampler>,
     clocks: Vec<C>,
     options: &RunOptions,
+    ports: Option<Target>,
 ) -> Result<RunReport, Failure> {
-    let mut backends: Vec<Box<dyn Bus>> = Vec::new();
-    for (i, clock) in clocks.iter().enumerate() {
-        let sink: Option<Box<dyn Write + Send>> = match &args.record {
+    let sink = |i: usize| -> Result<Option<Box<dyn Write + Send>>, Failure> {
+        Ok(match &args.record {
             Some(base) => {
                 let path = record_path(base, rig, i);
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -161,8 +164,32 @@ fn go<C: Clock>(
                 Some(Box::new(std::io::BufWriter::new(f)))
             }
             None => None,
-        };
-        backends.push(Box::new(sim::dynamixel(rig, i, clock.clone(), sink)?));
+        })
+    };
+    let mut backends: Vec<Box<dyn Bus>> = Vec::new();
+    // Keeps the emulators of `--bus sim` serving until the run is over.
+    let mut _attached = None;
+    match ports {
+        // The simulated clock: each bus's emulator in process, on that clock.
+        None => {
+            for (i, clock) in clocks.iter().enumerate() {
+                backends.push(Box::new(sim::dynamixel(rig, i, clock.clone(), sink(i)?)?));
+            }
+        }
+        // The real clock: the real backends, on the rig's ports or on
+        // emulators behind ptys and socket pairs.
+        Some(target) => {
+            let mut sinks = Vec::new();
+            for i in 0..rig.buses.len() {
+                sinks.push(std::sync::Mutex::new(sink(i)?));
+            }
+            let mut a = hw::attach(rig, target, &|i| sinks[i].lock().ok()?.take())?;
+            for d in &a.described {
+                eprintln!("animatron: {d}");
+            }
+            backends = std::mem::take(&mut a.backends);
+            _attached = Some(a);
+        }
     }
     signal::install();
     let control = RunControl::new();

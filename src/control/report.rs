@@ -41,6 +41,9 @@ pub struct BusReport {
     pub read_errors: u64,
     /// The first bus error, if any.
     pub first_error: Option<String>,
+    /// Each fault the backend saw (a device that stopped answering, a
+    /// hardware error), once, with its device and kind.
+    pub faults: Vec<String>,
     /// What the thread got: `SCHED_FIFO 80`, or the warning.
     pub scheduling: String,
     /// How the run ended on this bus.
@@ -120,6 +123,9 @@ impl RunReport {
             );
             if let Some(e) = &b.first_error {
                 let _ = writeln!(s, "  first error: {e}");
+            }
+            for f in &b.faults {
+                let _ = writeln!(s, "  fault: {f}");
             }
         }
         let w = self

@@ -484,7 +484,8 @@ impl<B: Bus, C: Clock> BusLoop<B, C> {
 
     /// The bus's part of the report, and the channels' (with their rig
     /// indices).
-    pub fn finish(self, rig: &Rig) -> (BusReport, Vec<(usize, ChannelReport)>) {
+    pub fn finish(mut self, rig: &Rig) -> (BusReport, Vec<(usize, ChannelReport)>) {
+        let faults = self.backend.faults();
         let bus = BusReport {
             name: self.name.clone(),
             kind: self.kind,
@@ -499,6 +500,7 @@ impl<B: Bus, C: Clock> BusLoop<B, C> {
             write_errors: self.write_errors,
             read_errors: self.read_errors,
             first_error: self.first_error.map(|e| e.to_string()),
+            faults,
             scheduling: self.scheduling,
             ended: self.ended.to_string(),
             stop_s: self.stop_s,

@@ -1,0 +1,253 @@
+//! Attach a rig's buses to their backends: the hardware the rig names, or
+//! animatron-sim's emulators on a pseudo-terminal (serial buses) or a socket
+//! pair (SocketCAN), so a dry run drives the same backend code over the same
+//! bytes and timing as the robot (DESIGN.md, `--bus sim`).
+//!
+//! The in-process, simulated-clock path (`--sim-clock`) is [`super::sim`];
+//! this module is the real-clock path, through the operating system's ports.
+
+use std::any::Any;
+use std::io::Write;
+use std::path::Path;
+
+use animatron_sim::can::bus::CanBus;
+use animatron_sim::can::rmd::RmdMotor;
+use animatron_sim::can::slcan::Slcan as SimSlcan;
+use animatron_sim::can::socket::CanSocketServer;
+use animatron_sim::capture::Recorder;
+use animatron_sim::maestro::{Maestro as SimMaestro, MaestroModel};
+use animatron_sim::{DxlBus, Model, PtyServer};
+
+use super::can::{Slcan, SocketCan};
+use super::dynamixel::{Dynamixel, DynamixelBus, Timing};
+use super::maestro::{Board, Framing, Maestro, MaestroBus};
+use super::rmd::{Rmd, RmdBus};
+use super::{Bus, BusError};
+use crate::rig::{BusConfig, BusKind, Rig};
+
+/// Where the backends' ports lead.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// The ports and interfaces the rig file names.
+    Hardware,
+    /// Emulators served on ptys and socket pairs.
+    Emulated,
+}
+
+/// The backends of a rig, one per bus in rig order, and whatever must stay
+/// alive while they run (the emulator servers).
+pub struct Attached {
+    pub backends: Vec<Box<dyn Bus>>,
+    /// One line per bus: what it is attached to.
+    pub described: Vec<String>,
+    _keep: Vec<Box<dyn Any>>,
+}
+
+fn err(bus: &BusConfig, what: impl std::fmt::Display) -> BusError {
+    BusError::Io(std::io::Error::other(format!("bus `{}`: {what}", bus.name)))
+}
+
+/// The Maestro board a bus needs: the smallest with enough channels.
+/// A Micro is assumed only for six channels or fewer; a Mini used like one
+/// loses nothing but Set Multiple Targets.
+pub fn board_for(rig: &Rig, bus: &BusConfig) -> Board {
+    let top = bus
+        .channels
+        .iter()
+        .map(|&i| rig.channels[i].id)
+        .max()
+        .unwrap_or(0);
+    match top {
+        0..=5 => Board::Micro6,
+        6..=11 => Board::Mini12,
+        12..=17 => Board::Mini18,
+        _ => Board::Mini24,
+    }
+}
+
+/// The factory device number; a different one means several boards share a
+/// line, which needs the Pololu protocol.
+const DEFAULT_DEVICE: u8 = 12;
+
+fn framing(bus: &BusConfig) -> Framing {
+    if bus.device == DEFAULT_DEVICE {
+        Framing::Compact
+    } else {
+        Framing::Pololu { device: bus.device }
+    }
+}
+
+/// Where an emulated device rests before the run: part of the way from
+/// neutral towards its lower limit, like a face that slumped when powered
+/// off, so a run shows the ramp from the present position.
+fn rest(rig: &Rig, i: usize) -> f64 {
+    super::sim::rest_position(rig, i)
+}
+
+/// Attach every bus of `rig`. With `record`, each serial bus writes its
+/// traffic as an animatron-sim capture and each CAN bus a candump log, to
+/// the path `record_path(bus)` gives (emulated buses only: recording real
+/// hardware needs a tap on the port).
+pub fn attach(
+    rig: &Rig,
+    target: Target,
+    record: &dyn Fn(usize) -> Option<Box<dyn Write + Send>>,
+) -> Result<Attached, BusError> {
+    let mut a = Attached {
+        backends: Vec::new(),
+        described: Vec::new(),
+        _keep: Vec::new(),
+    };
+    for (bi, bus) in rig.buses.iter().enumerate() {
+        let n = bus.channels.len();
+        let sink = record(bi);
+        match (bus.kind, target) {
+            (BusKind::Dynamixel, _) => {
+                let path = match target {
+                    Target::Hardware => bus
+                        .port
+                        .clone()
+                        .ok_or_else(|| err(bus, "a dynamixel bus needs `port`"))?,
+                    Target::Emulated => {
+                        let mut emu = DxlBus::new(bus.baud);
+                        for &i in &bus.channels {
+                            let c = &rig.channels[i];
+                            let model = Model::from_name(c.model.name).unwrap_or(Model::Xl330M288);
+                            emu.add(model, c.id as u8, rest(rig, i).round() as i32);
+                        }
+                        let mut rec = Recorder::new(emu);
+                        if let Some(s) = sink {
+                            rec = rec.with_sink(s);
+                        }
+                        let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
+                        let p = server.path().display().to_string();
+                        a._keep.push(Box::new(server));
+                        p
+                    }
+                };
+                let timing = Timing {
+                    return_delay: (bus.return_delay_us / 2).min(254) as u8,
+                    ..Timing::default()
+                };
+                let dxl = Dynamixel::open(Path::new(&path), bus.baud, n, timing)
+                    .map_err(|e| err(bus, e))?;
+                a.backends.push(Box::new(DynamixelBus::new(dxl)));
+                a.described.push(format!(
+                    "bus `{}`: Dynamixel on {path} at {} baud",
+                    bus.name, bus.baud
+                ));
+            }
+            (BusKind::Maestro, _) => {
+                let board = board_for(rig, bus);
+                let path = match target {
+                    Target::Hardware => bus
+                        .port
+                        .clone()
+                        .ok_or_else(|| err(bus, "a maestro bus needs `port`"))?,
+                    Target::Emulated => {
+                        let model = match board {
+                            Board::Micro6 => MaestroModel::Micro6,
+                            Board::Mini12 => MaestroModel::Mini12,
+                            Board::Mini18 => MaestroModel::Mini18,
+                            Board::Mini24 => MaestroModel::Mini24,
+                        };
+                        // The board powers up at each channel's configured home.
+                        let mut home = vec![0u16; board.channels() as usize];
+                        for &i in &bus.channels {
+                            let c = &rig.channels[i];
+                            if let Some(h) = home.get_mut(c.id as usize) {
+                                *h = c.home.round().clamp(0.0, 16383.0) as u16;
+                            }
+                        }
+                        let mut rec =
+                            Recorder::new(SimMaestro::new(model, bus.baud, bus.device, &home));
+                        if let Some(s) = sink {
+                            rec = rec.with_sink(s);
+                        }
+                        let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
+                        let p = server.path().display().to_string();
+                        a._keep.push(Box::new(server));
+                        p
+                    }
+                };
+                let m =
+                    Maestro::open(&path, bus.baud, board, framing(bus)).map_err(|e| err(bus, e))?;
+                a.backends.push(Box::new(MaestroBus::new(m)));
+                a.described.push(format!(
+                    "bus `{}`: Maestro ({board:?}) on {path} at {} baud",
+                    bus.name, bus.baud
+                ));
+            }
+            (BusKind::RmdSlcan, _) => {
+                let path = match target {
+                    Target::Hardware => bus
+                        .port
+                        .clone()
+                        .ok_or_else(|| err(bus, "an rmd-slcan bus needs `port`"))?,
+                    Target::Emulated => {
+                        let can = rmd_bus(rig, bus, None);
+                        let mut rec = Recorder::new(SimSlcan::new(can, bus.baud));
+                        if let Some(s) = sink {
+                            rec = rec.with_sink(s);
+                        }
+                        let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
+                        let p = server.path().display().to_string();
+                        a._keep.push(Box::new(server));
+                        p
+                    }
+                };
+                let port = Slcan::open(&path, bus.bitrate).map_err(|e| err(bus, e))?;
+                a.backends
+                    .push(Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))));
+                a.described.push(format!(
+                    "bus `{}`: RMD over SLCAN on {path} at {} bit/s",
+                    bus.name, bus.bitrate
+                ));
+            }
+            (BusKind::RmdSocketcan, Target::Hardware) => {
+                let iface = bus
+                    .interface
+                    .clone()
+                    .or(bus.port.clone())
+                    .unwrap_or_else(|| "can0".into());
+                let port =
+                    SocketCan::open(&iface).map_err(|e| err(bus, format!("{iface}: {e}")))?;
+                a.backends
+                    .push(Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))));
+                a.described.push(format!(
+                    "bus `{}`: RMD on SocketCAN {iface} at {} bit/s",
+                    bus.name, bus.bitrate
+                ));
+            }
+            (BusKind::RmdSocketcan, Target::Emulated) => {
+                let can = rmd_bus(rig, bus, sink);
+                let (server, fd) = CanSocketServer::start(can).map_err(|e| err(bus, e))?;
+                a._keep.push(Box::new(server));
+                let port = SocketCan::from_fd(fd);
+                a.backends
+                    .push(Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))));
+                a.described.push(format!(
+                    "bus `{}`: RMD on a SocketCAN socket pair (emulated, {} bit/s)",
+                    bus.name, bus.bitrate
+                ));
+            }
+        }
+    }
+    Ok(a)
+}
+
+/// A simulated CAN bus with one RMD motor per channel of `bus`.
+fn rmd_bus(rig: &Rig, bus: &BusConfig, candump: Option<Box<dyn Write + Send>>) -> CanBus {
+    let mut can = CanBus::new(bus.bitrate);
+    for &i in &bus.channels {
+        let c = &rig.channels[i];
+        can.add(Box::new(RmdMotor::new(
+            c.id as u8,
+            rest(rig, i).round() as i64,
+        )));
+    }
+    if let Some(s) = candump {
+        can.set_candump_sink(bus.interface.as_deref().unwrap_or("can0"), s);
+    }
+    can
+}
