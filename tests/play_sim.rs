@@ -228,15 +228,53 @@ fn play_runs_on_the_real_clock() {
 }
 
 #[test]
-fn maestro_and_rmd_rigs_say_what_is_missing() {
+fn maestro_and_rmd_rigs_play_on_their_emulators_through_the_real_backends() {
+    // Maestro over a pty, RMD over a CAN socket pair: the backends of the
+    // hardware, unchanged, against animatron-sim.
+    for (rig, attached) in [
+        (
+            "config/rigs/maestro-face.toml",
+            "Maestro (Mini12) on /dev/pts/",
+        ),
+        (
+            "config/rigs/rmd-neck.toml",
+            "RMD on a SocketCAN socket pair",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
+            .args([
+                "play",
+                FAP,
+                "--rig",
+                rig,
+                "--bus",
+                "sim",
+                "--duration",
+                "0.3",
+            ])
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{rig}: {stderr}");
+        assert!(stderr.contains(attached), "{rig}: {stderr}");
+        assert!(stdout.contains("ended: end of input"), "{rig}: {stdout}");
+    }
+}
+
+#[test]
+fn the_simulated_clock_is_for_dynamixel_rigs_only_and_says_so() {
     for rig in ["config/rigs/maestro-face.toml", "config/rigs/rmd-neck.toml"] {
         let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
             .args(["play", FAP, "--rig", rig, "--bus", "sim", "--sim-clock"])
             .output()
             .unwrap();
-        assert!(!out.status.success());
+        assert_eq!(out.status.code(), Some(1));
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(stderr.contains("lands with issue 5"), "{stderr}");
+        assert!(
+            stderr.contains("drop --sim-clock to run it on the emulator in real time"),
+            "{stderr}"
+        );
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     }
 }
