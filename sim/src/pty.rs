@@ -377,6 +377,7 @@ fn set_timer_slack() {
     unsafe {
         libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
     }
+    crate::wire::hardware_priority();
 }
 
 fn relink(link: &Path, target: &Path) -> io::Result<()> {

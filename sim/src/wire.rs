@@ -62,6 +62,20 @@ pub trait Device: Send {
     }
 }
 
+/// Real devices answer on time whatever the host is doing; an emulator
+/// thread at normal priority does not, on a loaded machine. Serving threads
+/// ask for SCHED_FIFO just below a controller's bus threads (80) so the
+/// emulated hardware keeps its timing; where the system refuses, they run at
+/// normal priority and a loaded host shows as late replies.
+pub fn hardware_priority() {
+    let param = libc::sched_param { sched_priority: 70 };
+    // SAFETY: pthread_self is the calling thread; `param` outlives the call.
+    // A refusal changes nothing.
+    unsafe {
+        libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -112,6 +112,7 @@ impl CanSocketServer {
         let thread = std::thread::Builder::new()
             .name("animatron-sim-can".into())
             .spawn(move || {
+                crate::wire::hardware_priority();
                 while !s.load(Ordering::Relaxed) {
                     let f = match read_frame(&dev, 2) {
                         Ok(Some(f)) => f,
