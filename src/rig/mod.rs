@@ -11,6 +11,7 @@
 
 pub mod device;
 pub mod map;
+pub mod shown;
 pub mod schema;
 
 use std::collections::{BTreeMap, HashMap};
