@@ -22,6 +22,7 @@ pub mod emotion;
 pub mod envelope;
 pub mod expression;
 pub mod expressivity;
+pub mod fit;
 pub mod plan;
 pub mod rng;
 
