@@ -318,3 +318,66 @@ fn every_fml_tag_of_the_example_is_read() {
     );
     assert_eq!(doc.words.len(), 10);
 }
+
+#[test]
+fn a_ten_minute_document_synthesises() {
+    // Speed is measured by `cargo bench --bench synth`; here only that a long
+    // document goes through and lasts what it should.
+    let doc = synth::long_document(600.0);
+    let (f, b) = synth::synthesize_apml(&doc, "long.xml", &Options::default()).unwrap();
+    assert!(
+        f.duration() >= 600.0 && f.duration() < 640.0,
+        "{}",
+        f.duration()
+    );
+    assert_eq!(f.frames.len(), b.frames.len());
+}
+
+#[test]
+fn overlapping_expressions_in_a_document_never_jump() {
+    // Sadness starts while joy is held and ends before it: on the lip
+    // corners (F12) and the inner brows (F31), which speech does not move,
+    // the face goes from one to the other without a step. An attack of a
+    // few hundred FAPU over 0.6 s moves at most ~1.5 x 300 / 15 = 30 FAPU a
+    // frame; a jump would be the whole difference at once.
+    let text = r#"<APML><affect type="joyful">We were so happy that day, and then
+        <affect type="sad">the letter came with the news</affect> that
+        changed everything for all of us.</affect></APML>"#;
+    let opts = Options {
+        blinks: false,
+        ..Options::default()
+    };
+    let (f, _) = synth::synthesize_apml(text, "o.xml", &opts).unwrap();
+    for n in [12usize, 31] {
+        let t = track(&f, n);
+        let worst = t.windows(2).map(|w| (w[1] - w[0]).abs()).max().unwrap();
+        assert!(worst <= 40, "F{n} steps by {worst}: {t:?}");
+        assert!(t.iter().any(|&v| v != 0));
+    }
+}
+
+#[test]
+fn inspect_reads_what_synth_writes() {
+    let fap = tmp("i.fap");
+    let bap = tmp("i.bap");
+    assert!(
+        bin()
+            .arg("synth")
+            .arg(root().join("examples/all-tags.xml"))
+            .arg("-o")
+            .arg(&fap)
+            .arg("--bap")
+            .arg(&bap)
+            .status()
+            .unwrap()
+            .success()
+    );
+    for p in [&fap, &bap] {
+        let out = bin().arg("inspect").arg(p).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

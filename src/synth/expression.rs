@@ -480,6 +480,60 @@ pub fn apex_with(spec: &str, choice: &Choice) -> Result<FapFrame, SynthError> {
     Ok(e.apex_frame(u, 1.0))
 }
 
+/// One figure of the paper (§5.3) as expression specs for [`apex_with`]
+/// with [`Choice::centre`]`(0)`: the renderer's `--paper-figures`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figure {
+    pub number: u8,
+    pub caption: &'static str,
+    /// (panel label, spec)
+    pub panels: Vec<(&'static str, &'static str)>,
+}
+
+/// The paper's Figures 1–4: three anger profiles; worried, afraid,
+/// terrified; depressed between fear and sadness; suspicious between anger
+/// and disgust.
+pub fn paper_figures() -> Vec<Figure> {
+    vec![
+        Figure {
+            number: 1,
+            caption: "Profiles (a)-(c): anger",
+            panels: vec![
+                ("(a) anger P0", "angry#0"),
+                ("(b) anger P1", "angry#1"),
+                ("(c) anger P2", "angry#2"),
+            ],
+        },
+        Figure {
+            number: 2,
+            caption: "Profiles for (a) worried, (b) afraid, (c) terrified",
+            panels: vec![
+                ("(a) worried", "worried"),
+                ("(b) afraid", "afraid"),
+                ("(c) terrified", "terrified"),
+            ],
+        },
+        Figure {
+            number: 3,
+            caption: "Profiles for (a) fear, (b) depressed, (c) sadness",
+            panels: vec![
+                ("(a) fear", "afraid"),
+                ("(b) depressed", "depressed"),
+                ("(c) sadness", "sad"),
+            ],
+        },
+        Figure {
+            number: 4,
+            caption: "Profiles for (a) anger, (b) suspicious, (c) disgust",
+            panels: vec![
+                ("(a) anger", "angry"),
+                ("(b) suspicious", "suspicious"),
+                ("(c) disgust", "disgusted"),
+            ],
+        },
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -552,6 +606,17 @@ mod tests {
         let f = apex_with("joyful", &Choice::centre(1)).unwrap();
         assert_eq!(f.get(12), f.get(59));
         assert_eq!(f.get(6), f.get(53));
+    }
+
+    #[test]
+    fn paper_figures_resolve() {
+        let figs = paper_figures();
+        assert_eq!(figs.len(), 4);
+        for f in &figs {
+            for (_, spec) in &f.panels {
+                apex_with(spec, &Choice::centre(0)).unwrap();
+            }
+        }
     }
 
     #[test]

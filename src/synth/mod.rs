@@ -84,3 +84,41 @@ pub fn synthesize_emotion(
     let plan = plan::plan_emotion(spec, intensity.unwrap_or(1.0), duration, opts)?;
     Ok(plan.render(FPS))
 }
+
+const ALL_TAGS: &str = include_str!("../../examples/all-tags.xml");
+
+/// A long APML document for benchmarks and load tests: the turn of
+/// `examples/all-tags.xml` (every tag, about 15 s of speech) repeated until
+/// the estimated speech lasts at least `seconds`.
+pub fn long_document(seconds: f64) -> String {
+    let body = ALL_TAGS
+        .split_once("<APML>")
+        .and_then(|(_, rest)| rest.rsplit_once("</APML>"))
+        .map_or("", |(b, _)| b);
+    let one = synthesize_apml(ALL_TAGS, "all-tags.xml", &Options::default())
+        .map(|(f, _)| f.duration())
+        .unwrap_or(15.0)
+        .max(1.0);
+    let build = |n: usize| {
+        let mut s = String::with_capacity(body.len() * n + 32);
+        s.push_str("<APML>");
+        for _ in 0..n {
+            s.push_str(body);
+        }
+        s.push_str("</APML>\n");
+        s
+    };
+    // Joined turns run a little shorter than the sum of single turns (the
+    // releases overlap the next turn), so add turns until it is long enough.
+    let mut n = (seconds / one).ceil().max(1.0) as usize;
+    loop {
+        let s = build(n);
+        let long = synthesize_apml(&s, "long.xml", &Options::default())
+            .map(|(f, _)| f.duration() >= seconds)
+            .unwrap_or(true);
+        if long || n > 100_000 {
+            return s;
+        }
+        n += 1;
+    }
+}
