@@ -33,10 +33,6 @@ impl fmt::Debug for Failure {
 
 pub type CliResult = Result<(), Failure>;
 
-fn animatron_synth_rate() -> f64 {
-    crate::synth::plan::SPEECH_RATE
-}
-
 #[derive(Parser, Debug)]
 #[command(
     name = "animatron",
@@ -84,7 +80,7 @@ pub enum Command {
         #[arg(long)]
         timing: Option<PathBuf>,
         /// Speech rate in syllables per second when no timing file is given
-        #[arg(long, default_value_t = animatron_synth_rate())]
+        #[arg(long, default_value_t = crate::synth::plan::SPEECH_RATE)]
         rate: f64,
         /// Expressivity, e.g. `spc=0.5,tmp=-0.2,fld=0,pwr=0.8,rep=1,oac=0`, each in [-1, 1]
         #[arg(long)]
