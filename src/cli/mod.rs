@@ -8,11 +8,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench_bus;
 mod check;
 mod fit;
 pub mod inspect;
 mod pending;
+mod play;
 mod ports;
+mod render;
 mod scan;
 mod synth;
 
@@ -222,8 +225,36 @@ pub fn run(command: Command) -> CliResult {
             profile,
             blinks: !no_blinks,
         }),
-        Command::Play { .. } => pending::not_landed("play", 4),
-        Command::Render { .. } => pending::not_landed("render", 7),
+        Command::Play {
+            input,
+            rig,
+            bus,
+            record,
+            report,
+            duration,
+            sim_clock,
+        } => play::run(play::Args {
+            input,
+            rig,
+            bus,
+            record,
+            report,
+            duration,
+            sim_clock,
+        }),
+        Command::Render {
+            input,
+            output,
+            sheet,
+            paper_figures,
+            frame,
+        } => render::run(render::Args {
+            input: &input,
+            output: &output,
+            sheet,
+            paper_figures,
+            frame,
+        }),
         Command::Check { rig } => check::run(&rig),
         Command::Ports => ports::run(),
         Command::Scan {
@@ -234,6 +265,7 @@ pub fn run(command: Command) -> CliResult {
         } => scan::run(&port, &protocol, baud.as_deref(), None),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { file } => fit::run(&file),
+        Command::Bench { what } if what == "bus" => bench_bus::run(),
         Command::Bench { .. } => pending::not_landed("bench", 4),
     }
 }
