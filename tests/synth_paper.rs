@@ -4,7 +4,7 @@
 //!
 //! Data used (FAPU; A = Whissell activation; ω = Plutchik angle):
 //!   fear P_F(0):     F3 [102,480], F5 [-353,-83], F19 [-370,-118],
-//!                    F21 [118,370], F31 [35,173], F33 [14,130];  A 4.9, ω 70.3
+//!                    F21 [39,123], F31 [35,173], F33 [14,130];  A 4.9, ω 70.3
 //!   sadness P_S(0):  F19 [41,265], F21 [41,265], F31 [30,140];   A 3.8, ω 108.5
 //!   anger P_A(0):    F4 [22,124], F31 [-131,-25], F33 [-189,-109], F37 [29,85]; A 4.2, ω 212
 //!   disgust P_D(0):  F4 [-343,-125], F19 [55,351], F33 [-123,-27]; A 5.0, ω 161.3
@@ -83,12 +83,13 @@ fn depressed_from_fear_and_sadness() {
     //   length 0.233983*118.286 + 0.766017*121.579 = 120.808 -> [32.42, 153.23]
     let (lo, hi) = range(&e, 31).unwrap();
     assert!(close(lo, 32.42) && close(hi, 153.23), "{lo} {hi}");
-    // F21 in both, up: centre 0.233983*209.143 + 0.766017*169.105 = 178.47
+    // F21 in both, up: fear centre 81 * 0.857143 = 69.429, sad 153 * 1.105263
+    //   = 169.105; centre 0.233983*69.429 + 0.766017*169.105 = 145.78
     // F3 only in fear: averaged with neutral, 291 * 0.857143 * 0.233983 = 58.36
     // F33 only in fear: 72 * 0.857143 * 0.233983 = 14.44
     let f = expression::apex_with("depressed", &Choice::centre(0)).unwrap();
     assert_eq!(f.get(31), Some(93));
-    assert_eq!(f.get(21), Some(178));
+    assert_eq!(f.get(21), Some(146));
     assert_eq!(f.get(3), Some(58));
     assert_eq!(f.get(33), Some(14));
     // F19: fear widens the eyes (-), sadness closes them (+): cancelled.
