@@ -275,7 +275,7 @@ impl<'a, 'i> Parser<'a, 'i> {
             words: Vec::new(),
             tags: Vec::new(),
         };
-        self.apml_children(root, &mut b)?;
+        self.apml_children(root, &mut b, 0)?;
         Ok(Document {
             language: Language::Apml,
             words: b.words,
@@ -284,18 +284,23 @@ impl<'a, 'i> Parser<'a, 'i> {
         })
     }
 
-    fn apml_children(&self, node: Node, b: &mut Builder) -> Result<(), SynthError> {
+    fn apml_children(&self, node: Node, b: &mut Builder, depth: usize) -> Result<(), SynthError> {
+        // Real APML nests a handful of levels; a limit keeps a hostile file
+        // from exhausting the stack.
+        if depth > 200 {
+            return Err(self.markup(node, "tags nested more than 200 deep".into()));
+        }
         for child in node.children() {
             if child.is_text() {
                 push_words(child.text().unwrap_or(""), 0, &mut b.words);
             } else if child.is_element() {
-                self.apml_element(child, b)?;
+                self.apml_element(child, b, depth + 1)?;
             }
         }
         Ok(())
     }
 
-    fn apml_element(&self, node: Node, b: &mut Builder) -> Result<(), SynthError> {
+    fn apml_element(&self, node: Node, b: &mut Builder, depth: usize) -> Result<(), SynthError> {
         let name = node.tag_name().name().to_ascii_lowercase();
         let kind = match name.as_str() {
             "performative" => {
@@ -329,7 +334,7 @@ impl<'a, 'i> Parser<'a, 'i> {
             _ => return Err(self.unknown_tag(node, APML_TAGS)),
         };
         let first = b.words.len();
-        self.apml_children(node, b)?;
+        self.apml_children(node, b, depth)?;
         if let Some(kind) = kind {
             b.tags.push(Tag {
                 kind,
@@ -364,7 +369,10 @@ impl<'a, 'i> Parser<'a, 'i> {
                         let id = attr_ci(sp, "id").unwrap_or("s1").to_string();
                         let s = speech_ids.len();
                         speech_ids.push(id.clone());
-                        speech_starts.push(self.number(sp, "start", 0.0, f64::MAX)?.unwrap_or(0.0));
+                        speech_starts.push(
+                            self.number(sp, "start", 0.0, super::plan::MAX_TIME)?
+                                .unwrap_or(0.0),
+                        );
                         marks.push((id.clone(), "start".into(), words.len()));
                         self.speech(sp, s, &id, &mut words, &mut marks, &mut pending)?;
                         marks.push((id, "end".into(), words.len()));
@@ -518,12 +526,23 @@ impl<'a, 'i> Parser<'a, 'i> {
         marks: &[(String, String, usize)],
     ) -> Result<Anchor, SynthError> {
         let v = v.trim();
+        let max = super::plan::MAX_TIME;
+        let out_of_range = || {
+            self.markup(
+                node,
+                format!("`{attr}=\"{v}\"`: times must lie within 0 to {max} s"),
+            )
+        };
         if let Ok(t) = v.parse::<f64>() {
-            return Ok(Anchor::Time(t.max(0.0)));
+            if !(0.0..=max).contains(&t) {
+                return Err(out_of_range());
+            }
+            return Ok(Anchor::Time(t));
         }
         let (base, offset) = match v.rfind(['+', '-']) {
             Some(i) if i > 0 => match v[i..].replace('+', "").parse::<f64>() {
-                Ok(o) => (&v[..i], o),
+                Ok(o) if o.abs() <= max => (&v[..i], o),
+                Ok(_) => return Err(out_of_range()),
                 Err(_) => (v, 0.0),
             },
             _ => (v, 0.0),

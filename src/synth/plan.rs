@@ -41,6 +41,10 @@ pub const FPS: f64 = 25.0;
 /// Default speech rate, syllables per second (conversational English runs at
 /// about 4–6; own choice in that band).
 pub const SPEECH_RATE: f64 = 4.5;
+/// The longest input synthesis accepts, in seconds (a day): beyond it a time
+/// in a document or timing file is a typo, and the frames would not fit in
+/// memory anyway.
+pub const MAX_TIME: f64 = 86_400.0;
 /// AU (1e-5 rad) per degree.
 const AU_PER_DEGREE: f64 = std::f64::consts::PI / 180.0 * 1e5;
 
@@ -333,7 +337,7 @@ impl Timing {
                     .ok_or_else(|| err(line.len() + 1, format!("expected the {what} time")))?;
                 tok.parse::<f64>()
                     .ok()
-                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .filter(|x| x.is_finite() && (0.0..=MAX_TIME).contains(x))
                     .ok_or_else(|| {
                         err(
                             col(tok),
@@ -750,6 +754,11 @@ pub fn plan_document(doc: &Document, name: &str, opts: &Options) -> Result<Plan,
         .chain(words.last().map(|w| w.end))
         .fold(0.0f64, f64::max);
     let duration = end + 0.2;
+    if !(duration.is_finite() && duration <= MAX_TIME) {
+        return Err(SynthError::Invalid(format!(
+            "the document would last {duration:.0} s, more than the {MAX_TIME:.0} s synthesis accepts: check its times"
+        )));
+    }
     let blinks = if opts.blinks {
         blinks(opts.seed, duration)
     } else {
