@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod bench_bus;
+mod bench_synth;
 mod check;
 mod fit;
 pub mod inspect;
@@ -266,6 +267,7 @@ pub fn run(command: Command) -> CliResult {
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { file } => fit::run(&file),
         Command::Bench { what } if what == "bus" => bench_bus::run(),
+        Command::Bench { what } if what == "synth" => bench_synth::run(),
         Command::Bench { .. } => pending::not_landed("bench", 4),
     }
 }

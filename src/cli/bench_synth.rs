@@ -1,0 +1,46 @@
+//! `animatron bench synth`: how long a 10-minute APML document takes to
+//! synthesise on this machine (real clock; reported, never asserted).
+
+use std::time::Instant;
+
+use super::CliResult;
+use crate::mpeg4::file::{bap_to_string, fap_to_string};
+use crate::synth::{self, Options};
+
+pub fn run() -> CliResult {
+    let doc = synth::long_document(600.0);
+    let opts = Options::default();
+    let (f, _) = synth::synthesize_apml(&doc, "ten-minutes.xml", &opts)?;
+    println!(
+        "document: {} bytes of APML, {:.1} s of speech, {} frames at 25 fps, {} FAPs",
+        doc.len(),
+        f.duration(),
+        f.frames.len(),
+        f.frames.first().map_or(0, |fr| fr.mask.count())
+    );
+    let mut frames = Vec::new();
+    let mut text = Vec::new();
+    for _ in 0..10 {
+        let t = Instant::now();
+        let (f, b) = synth::synthesize_apml(&doc, "ten-minutes.xml", &opts)?;
+        frames.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = Instant::now();
+        let n = fap_to_string(&f).len() + bap_to_string(&b).len();
+        text.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(n);
+    }
+    let stats = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[0], v[v.len() / 2], v[v.len() - 1])
+    };
+    let (a, m, z) = stats(&mut frames);
+    println!(
+        "synthesis to frames: min {a:.1} ms, median {m:.1} ms, max {z:.1} ms (target < 100 ms in release)"
+    );
+    let (a, m, z) = stats(&mut text);
+    println!("writing .fap + .bap text: min {a:.1} ms, median {m:.1} ms, max {z:.1} ms");
+    if cfg!(debug_assertions) {
+        println!("(a debug build: run `cargo run --release -- bench synth` for the real figure)");
+    }
+    Ok(())
+}
