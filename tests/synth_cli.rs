@@ -381,3 +381,25 @@ fn inspect_reads_what_synth_writes() {
         );
     }
 }
+
+#[test]
+fn a_timing_file_of_phonemes_alone_is_enough() {
+    // No word lines: the words are placed on the phonemes' span (0.5-1.3 s),
+    // so the jaw is still until 0.5 s and the document ends near 1.3 s.
+    let text = r#"<APML>mama papa</APML>"#;
+    let t = Timing::parse(
+        "ph 0.5 0.7 m\nph 0.7 0.9 a\nph 0.9 1.1 p\nph 1.1 1.3 a\n",
+        "p.timing",
+    )
+    .unwrap();
+    let opts = Options {
+        timing: Some(t),
+        blinks: false,
+        ..Options::default()
+    };
+    let (f, _) = synth::synthesize_apml(text, "p.xml", &opts).unwrap();
+    let jaw = track(&f, 3);
+    assert!(jaw[..11].iter().all(|&v| v == 0), "{jaw:?}");
+    assert!(jaw[19] > 150, "{jaw:?}"); // /a/ centred at 0.8 s
+    assert!(f.duration() < 1.8);
+}

@@ -424,8 +424,43 @@ fn boundary_pause(kind: &str) -> f64 {
 }
 
 /// The time of every word: from the timing file, or estimated from the
-/// syllables at `speech_rate` with pauses at punctuation and boundaries.
+/// syllables at `speech_rate` with pauses at punctuation and boundaries. A
+/// timing file with phonemes but no words: the estimate stretched linearly
+/// onto the span of the phonemes (the visemes still follow the phonemes
+/// exactly; only the tags' anchors are estimated).
 pub fn time_words(doc: &Document, opts: &Options) -> Result<Vec<WordTime>, SynthError> {
+    if let Some(t) = opts
+        .timing
+        .as_ref()
+        .filter(|t| t.words.is_empty() && !t.phonemes.is_empty())
+    {
+        let est = time_words(
+            doc,
+            &Options {
+                timing: None,
+                ..opts.clone()
+            },
+        )?;
+        let (Some(first), Some(last)) = (est.first(), est.last()) else {
+            return Ok(est);
+        };
+        let (e0, e1) = (first.start, last.end);
+        let p0 = t
+            .phonemes
+            .iter()
+            .map(|p| p.start)
+            .fold(f64::INFINITY, f64::min);
+        let p1 = t.phonemes.iter().map(|p| p.end).fold(0.0, f64::max);
+        let k = if e1 > e0 { (p1 - p0) / (e1 - e0) } else { 1.0 };
+        let map = |x: f64| p0 + (x - e0) * k;
+        return Ok(est
+            .iter()
+            .map(|w| WordTime {
+                start: map(w.start),
+                end: map(w.end),
+            })
+            .collect());
+    }
     if let Some(t) = &opts.timing {
         if t.words.len() != doc.words.len() {
             return Err(SynthError::Invalid(format!(
