@@ -403,3 +403,32 @@ fn a_timing_file_of_phonemes_alone_is_enough() {
     assert!(jaw[19] > 150, "{jaw:?}"); // /a/ centred at 0.8 s
     assert!(f.duration() < 1.8);
 }
+
+#[test]
+fn fml_regulation_fake_and_inhibited() {
+    let doc = |reg: &str| {
+        format!(
+            r#"<fml-apml><bml><speech id="s1"><tm id="tm1"/>what a lovely surprise this is<tm id="tm2"/></speech></bml>
+<fml><emotion type="joyful#0" regulation="{reg}" start="s1:tm1" end="s1:tm2"/></fml></fml-apml>"#
+        )
+    };
+    let opts = Options {
+        blinks: false,
+        ..Options::default()
+    };
+    let run = |reg: &str| synth::synthesize_apml(&doc(reg), "r.xml", &opts).unwrap().0;
+    let felt = run("felt");
+    let fake = run("fake");
+    let inhibited = run("inhibited");
+    let peak = |s: &FapSequence, n| track(s, n).into_iter().map(i32::abs).max().unwrap_or(0);
+    // A felt smile narrows the eyes (lower lids up) and lifts the cheeks;
+    // a fake one moves the mouth alone.
+    assert!(peak(&felt, 21) > 200 && peak(&felt, 41) > 100);
+    assert_eq!((peak(&fake, 21), peak(&fake, 41)), (0, 0));
+    assert_eq!(peak(&fake, 12), peak(&felt, 12));
+    // Inhibited: half the intensity, so about half the lip-corner raise.
+    let (h, f) = (peak(&inhibited, 12) as f64, peak(&felt, 12) as f64);
+    assert!((h / f - 0.5).abs() < 0.02, "{h} {f}");
+    let e = synth::synthesize_apml(&doc("pretend"), "r.xml", &opts).unwrap_err();
+    assert!(e.to_string().contains("felt, fake or inhibited"), "{e}");
+}

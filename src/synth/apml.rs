@@ -46,9 +46,12 @@ pub enum Anchor {
 #[derive(Clone, Debug, PartialEq)]
 pub enum TagKind {
     /// APML `affect`, FML `emotion`: an emotion word or point, 0–1 intensity.
+    /// FML's `regulation="inhibited"` halves the intensity; `"fake"` sets
+    /// `fake`, which leaves out the eyes and cheeks (see the planner).
     Emotion {
         spec: String,
         intensity: f64,
+        fake: bool,
     },
     /// A communicative act (greet, inform, ...), looked up in the behaviour
     /// lexicon.
@@ -317,6 +320,7 @@ impl<'a, 'i> Parser<'a, 'i> {
                 Some(TagKind::Emotion {
                     spec: spec.to_string(),
                     intensity,
+                    fake: false,
                 })
             }
             "emphasis" => Some(TagKind::Emphasis {
@@ -423,9 +427,27 @@ impl<'a, 'i> Parser<'a, 'i> {
                     "emotion" => {
                         let spec = self.required(el, "type")?;
                         self.emotion_spec(el, spec)?;
+                        let intensity = self.number(el, "intensity", 0.0, 1.0)?.unwrap_or(1.0);
+                        let (intensity, fake) = match attr_ci(el, "regulation")
+                            .map(|r| r.trim().to_ascii_lowercase())
+                            .as_deref()
+                        {
+                            None | Some("felt") => (intensity, false),
+                            Some("inhibited") => (intensity * 0.5, false),
+                            Some("fake") => (intensity, true),
+                            Some(other) => {
+                                return Err(self.markup(
+                                    el,
+                                    format!(
+                                        "`regulation=\"{other}\"`: expected felt, fake or inhibited"
+                                    ),
+                                ));
+                            }
+                        };
                         Some(TagKind::Emotion {
                             spec: spec.to_string(),
-                            intensity: self.number(el, "intensity", 0.0, 1.0)?.unwrap_or(1.0),
+                            intensity,
+                            fake,
                         })
                     }
                     "performative" => {

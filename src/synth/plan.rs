@@ -551,6 +551,11 @@ struct Planner<'a> {
     opts: &'a Options,
     x: Expressivity,
     signals: Vec<Signal>,
+    /// The next emotion is faked: a put-on expression lacks the muscles few
+    /// people move at will, the ones around the eyes (Ekman's "reliable
+    /// muscles"; the Duchenne marker of a felt smile), so the eyelid and
+    /// cheek FAPs (groups 3 and 5) are left out.
+    fake: bool,
 }
 
 impl Planner<'_> {
@@ -586,6 +591,9 @@ impl Planner<'_> {
             .collect();
         self.x.apply_power(&mut v, &e.archetype_weights());
         fill_lips(&mut v);
+        if self.fake {
+            v.retain(|&(n, _)| !matches!(n, 19..=30 | 39..=42));
+        }
         let phases = self.x.apply(&envelope::expression_phases(intensity, total));
         self.push(&format!("emotion {}", e.name), Envelope::new(t0, phases), v);
         Ok(())
@@ -700,20 +708,27 @@ pub fn plan_document(doc: &Document, name: &str, opts: &Options) -> Result<Plan,
         opts,
         x: opts.expressivity,
         signals: Vec::new(),
+        fake: false,
     };
     p.speech(doc, &words);
     for (i, tag) in doc.tags.iter().enumerate() {
         let t0 = anchor_time(&words, &tag.start, false);
         let t1 = anchor_time(&words, &tag.end, true).max(t0);
         match &tag.kind {
-            TagKind::Emotion { spec, intensity } => {
+            TagKind::Emotion {
+                spec,
+                intensity,
+                fake,
+            } => {
                 let total = t1 - t0 + envelope::DEFAULT_RELEASE;
-                p.emotion(spec, *intensity, t0, Some(total), i as u64 + 1)
-                    .map_err(|e| SynthError::Markup {
-                        at: tag.at.clone(),
-                        tag: tag.name.clone(),
-                        message: e.to_string(),
-                    })?;
+                p.fake = *fake;
+                let r = p.emotion(spec, *intensity, t0, Some(total), i as u64 + 1);
+                p.fake = false;
+                r.map_err(|e| SynthError::Markup {
+                    at: tag.at.clone(),
+                    tag: tag.name.clone(),
+                    message: e.to_string(),
+                })?;
             }
             TagKind::Performative { kind } => {
                 let perf = behaviour()
@@ -848,6 +863,7 @@ pub fn plan_emotion(
         opts,
         x: opts.expressivity,
         signals: Vec::new(),
+        fake: false,
     };
     p.emotion(spec, intensity, 0.0, duration, 1)?;
     let end = p.signals.iter().map(|s| s.env.end()).fold(0.0f64, f64::max);
