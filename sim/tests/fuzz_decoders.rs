@@ -18,6 +18,7 @@ proptest! {
     #[test]
     fn capture_parser_and_replayer_never_panic(text in "\\PC{0,200}", bytes in proptest::collection::vec(any::<u8>(), 0..100)) {
         let _ = animatron_sim::Capture::parse(&text);
+        let _ = animatron_sim::DeviceList::parse(&text, "fuzz");
         let _ = animatron_sim::Capture::parse(&format!("baud 9600\n{text}"));
         let c = animatron_sim::Capture::parse("baud 9600\n0.1 > 0102\n0.2 < 03\n").unwrap();
         let mut r = animatron_sim::Replayer::new(&c);
@@ -45,6 +46,7 @@ proptest! {
         let _ = CanFrame::parse_candump(&text);
         let _ = animatron_sim::can::bus::parse_candump_line(&text);
         let _ = Slcan::parse_frame(text.as_bytes());
+        let _ = animatron_sim::can::CanReplay::parse(&text, animatron_sim::can::replay::is_rmd_request);
         let mut bus = CanBus::new(1_000_000);
         bus.add(Box::new(RmdMotor::new(1, 0)));
         if let Some(f) = CanFrame::from_bytes(&bytes) {
