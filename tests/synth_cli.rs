@@ -318,3 +318,117 @@ fn every_fml_tag_of_the_example_is_read() {
     );
     assert_eq!(doc.words.len(), 10);
 }
+
+#[test]
+fn a_ten_minute_document_synthesises() {
+    // Speed is measured by `cargo bench --bench synth`; here only that a long
+    // document goes through and lasts what it should.
+    let doc = synth::long_document(600.0);
+    let (f, b) = synth::synthesize_apml(&doc, "long.xml", &Options::default()).unwrap();
+    assert!(
+        f.duration() >= 600.0 && f.duration() < 640.0,
+        "{}",
+        f.duration()
+    );
+    assert_eq!(f.frames.len(), b.frames.len());
+}
+
+#[test]
+fn overlapping_expressions_in_a_document_never_jump() {
+    // Sadness starts while joy is held and ends before it: on the lip
+    // corners (F12) and the inner brows (F31), which speech does not move,
+    // the face goes from one to the other without a step. An attack of a
+    // few hundred FAPU over 0.6 s moves at most ~1.5 x 300 / 15 = 30 FAPU a
+    // frame; a jump would be the whole difference at once.
+    let text = r#"<APML><affect type="joyful">We were so happy that day, and then
+        <affect type="sad">the letter came with the news</affect> that
+        changed everything for all of us.</affect></APML>"#;
+    let opts = Options {
+        blinks: false,
+        ..Options::default()
+    };
+    let (f, _) = synth::synthesize_apml(text, "o.xml", &opts).unwrap();
+    for n in [12usize, 31] {
+        let t = track(&f, n);
+        let worst = t.windows(2).map(|w| (w[1] - w[0]).abs()).max().unwrap();
+        assert!(worst <= 40, "F{n} steps by {worst}: {t:?}");
+        assert!(t.iter().any(|&v| v != 0));
+    }
+}
+
+#[test]
+fn inspect_reads_what_synth_writes() {
+    let fap = tmp("i.fap");
+    let bap = tmp("i.bap");
+    assert!(
+        bin()
+            .arg("synth")
+            .arg(root().join("examples/all-tags.xml"))
+            .arg("-o")
+            .arg(&fap)
+            .arg("--bap")
+            .arg(&bap)
+            .status()
+            .unwrap()
+            .success()
+    );
+    for p in [&fap, &bap] {
+        let out = bin().arg("inspect").arg(p).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn a_timing_file_of_phonemes_alone_is_enough() {
+    // No word lines: the words are placed on the phonemes' span (0.5-1.3 s),
+    // so the jaw is still until 0.5 s and the document ends near 1.3 s.
+    let text = r#"<APML>mama papa</APML>"#;
+    let t = Timing::parse(
+        "ph 0.5 0.7 m\nph 0.7 0.9 a\nph 0.9 1.1 p\nph 1.1 1.3 a\n",
+        "p.timing",
+    )
+    .unwrap();
+    let opts = Options {
+        timing: Some(t),
+        blinks: false,
+        ..Options::default()
+    };
+    let (f, _) = synth::synthesize_apml(text, "p.xml", &opts).unwrap();
+    let jaw = track(&f, 3);
+    assert!(jaw[..11].iter().all(|&v| v == 0), "{jaw:?}");
+    assert!(jaw[19] > 150, "{jaw:?}"); // /a/ centred at 0.8 s
+    assert!(f.duration() < 1.8);
+}
+
+#[test]
+fn fml_regulation_fake_and_inhibited() {
+    let doc = |reg: &str| {
+        format!(
+            r#"<fml-apml><bml><speech id="s1"><tm id="tm1"/>what a lovely surprise this is<tm id="tm2"/></speech></bml>
+<fml><emotion type="joyful#0" regulation="{reg}" start="s1:tm1" end="s1:tm2"/></fml></fml-apml>"#
+        )
+    };
+    let opts = Options {
+        blinks: false,
+        ..Options::default()
+    };
+    let run = |reg: &str| synth::synthesize_apml(&doc(reg), "r.xml", &opts).unwrap().0;
+    let felt = run("felt");
+    let fake = run("fake");
+    let inhibited = run("inhibited");
+    let peak = |s: &FapSequence, n| track(s, n).into_iter().map(i32::abs).max().unwrap_or(0);
+    // A felt smile narrows the eyes (lower lids up) and lifts the cheeks;
+    // a fake one moves the mouth alone.
+    assert!(peak(&felt, 21) > 200 && peak(&felt, 41) > 100);
+    assert_eq!((peak(&fake, 21), peak(&fake, 41)), (0, 0));
+    assert_eq!(peak(&fake, 12), peak(&felt, 12));
+    // Inhibited: half the intensity, so about half the lip-corner raise.
+    let (h, f) = (peak(&inhibited, 12) as f64, peak(&felt, 12) as f64);
+    assert!((h / f - 0.5).abs() < 0.02, "{h} {f}");
+    let e = synth::synthesize_apml(&doc("pretend"), "r.xml", &opts).unwrap_err();
+    assert!(e.to_string().contains("felt, fake or inhibited"), "{e}");
+}

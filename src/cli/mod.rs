@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod bench_bus;
+mod bench_synth;
 mod check;
 mod fit;
 pub mod inspect;
@@ -35,10 +36,6 @@ impl fmt::Debug for Failure {
 }
 
 pub type CliResult = Result<(), Failure>;
-
-fn animatron_synth_rate() -> f64 {
-    crate::synth::plan::SPEECH_RATE
-}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -87,7 +84,7 @@ pub enum Command {
         #[arg(long)]
         timing: Option<PathBuf>,
         /// Speech rate in syllables per second when no timing file is given
-        #[arg(long, default_value_t = animatron_synth_rate())]
+        #[arg(long, default_value_t = crate::synth::plan::SPEECH_RATE)]
         rate: f64,
         /// Expressivity, e.g. `spc=0.5,tmp=-0.2,fld=0,pwr=0.8,rep=1,oac=0`, each in [-1, 1]
         #[arg(long)]
@@ -275,6 +272,7 @@ pub fn run(command: Command) -> CliResult {
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { file } => fit::run(&file),
         Command::Bench { what } if what == "bus" => bench_bus::run(),
+        Command::Bench { what } if what == "synth" => bench_synth::run(),
         Command::Bench { .. } => pending::not_landed("bench", 4),
     }
 }

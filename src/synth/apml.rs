@@ -46,9 +46,12 @@ pub enum Anchor {
 #[derive(Clone, Debug, PartialEq)]
 pub enum TagKind {
     /// APML `affect`, FML `emotion`: an emotion word or point, 0–1 intensity.
+    /// FML's `regulation="inhibited"` halves the intensity; `"fake"` sets
+    /// `fake`, which leaves out the eyes and cheeks (see the planner).
     Emotion {
         spec: String,
         intensity: f64,
+        fake: bool,
     },
     /// A communicative act (greet, inform, ...), looked up in the behaviour
     /// lexicon.
@@ -275,7 +278,7 @@ impl<'a, 'i> Parser<'a, 'i> {
             words: Vec::new(),
             tags: Vec::new(),
         };
-        self.apml_children(root, &mut b)?;
+        self.apml_children(root, &mut b, 0)?;
         Ok(Document {
             language: Language::Apml,
             words: b.words,
@@ -284,18 +287,23 @@ impl<'a, 'i> Parser<'a, 'i> {
         })
     }
 
-    fn apml_children(&self, node: Node, b: &mut Builder) -> Result<(), SynthError> {
+    fn apml_children(&self, node: Node, b: &mut Builder, depth: usize) -> Result<(), SynthError> {
+        // Real APML nests a handful of levels; a limit keeps a hostile file
+        // from exhausting the stack.
+        if depth > 200 {
+            return Err(self.markup(node, "tags nested more than 200 deep".into()));
+        }
         for child in node.children() {
             if child.is_text() {
                 push_words(child.text().unwrap_or(""), 0, &mut b.words);
             } else if child.is_element() {
-                self.apml_element(child, b)?;
+                self.apml_element(child, b, depth + 1)?;
             }
         }
         Ok(())
     }
 
-    fn apml_element(&self, node: Node, b: &mut Builder) -> Result<(), SynthError> {
+    fn apml_element(&self, node: Node, b: &mut Builder, depth: usize) -> Result<(), SynthError> {
         let name = node.tag_name().name().to_ascii_lowercase();
         let kind = match name.as_str() {
             "performative" => {
@@ -312,6 +320,7 @@ impl<'a, 'i> Parser<'a, 'i> {
                 Some(TagKind::Emotion {
                     spec: spec.to_string(),
                     intensity,
+                    fake: false,
                 })
             }
             "emphasis" => Some(TagKind::Emphasis {
@@ -329,7 +338,7 @@ impl<'a, 'i> Parser<'a, 'i> {
             _ => return Err(self.unknown_tag(node, APML_TAGS)),
         };
         let first = b.words.len();
-        self.apml_children(node, b)?;
+        self.apml_children(node, b, depth)?;
         if let Some(kind) = kind {
             b.tags.push(Tag {
                 kind,
@@ -364,7 +373,10 @@ impl<'a, 'i> Parser<'a, 'i> {
                         let id = attr_ci(sp, "id").unwrap_or("s1").to_string();
                         let s = speech_ids.len();
                         speech_ids.push(id.clone());
-                        speech_starts.push(self.number(sp, "start", 0.0, f64::MAX)?.unwrap_or(0.0));
+                        speech_starts.push(
+                            self.number(sp, "start", 0.0, super::plan::MAX_TIME)?
+                                .unwrap_or(0.0),
+                        );
                         marks.push((id.clone(), "start".into(), words.len()));
                         self.speech(sp, s, &id, &mut words, &mut marks, &mut pending)?;
                         marks.push((id, "end".into(), words.len()));
@@ -415,9 +427,27 @@ impl<'a, 'i> Parser<'a, 'i> {
                     "emotion" => {
                         let spec = self.required(el, "type")?;
                         self.emotion_spec(el, spec)?;
+                        let intensity = self.number(el, "intensity", 0.0, 1.0)?.unwrap_or(1.0);
+                        let (intensity, fake) = match attr_ci(el, "regulation")
+                            .map(|r| r.trim().to_ascii_lowercase())
+                            .as_deref()
+                        {
+                            None | Some("felt") => (intensity, false),
+                            Some("inhibited") => (intensity * 0.5, false),
+                            Some("fake") => (intensity, true),
+                            Some(other) => {
+                                return Err(self.markup(
+                                    el,
+                                    format!(
+                                        "`regulation=\"{other}\"`: expected felt, fake or inhibited"
+                                    ),
+                                ));
+                            }
+                        };
                         Some(TagKind::Emotion {
                             spec: spec.to_string(),
-                            intensity: self.number(el, "intensity", 0.0, 1.0)?.unwrap_or(1.0),
+                            intensity,
+                            fake,
                         })
                     }
                     "performative" => {
@@ -518,12 +548,23 @@ impl<'a, 'i> Parser<'a, 'i> {
         marks: &[(String, String, usize)],
     ) -> Result<Anchor, SynthError> {
         let v = v.trim();
+        let max = super::plan::MAX_TIME;
+        let out_of_range = || {
+            self.markup(
+                node,
+                format!("`{attr}=\"{v}\"`: times must lie within 0 to {max} s"),
+            )
+        };
         if let Ok(t) = v.parse::<f64>() {
-            return Ok(Anchor::Time(t.max(0.0)));
+            if !(0.0..=max).contains(&t) {
+                return Err(out_of_range());
+            }
+            return Ok(Anchor::Time(t));
         }
         let (base, offset) = match v.rfind(['+', '-']) {
             Some(i) if i > 0 => match v[i..].replace('+', "").parse::<f64>() {
-                Ok(o) => (&v[..i], o),
+                Ok(o) if o.abs() <= max => (&v[..i], o),
+                Ok(_) => return Err(out_of_range()),
                 Err(_) => (v, 0.0),
             },
             _ => (v, 0.0),

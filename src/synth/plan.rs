@@ -41,6 +41,10 @@ pub const FPS: f64 = 25.0;
 /// Default speech rate, syllables per second (conversational English runs at
 /// about 4–6; own choice in that band).
 pub const SPEECH_RATE: f64 = 4.5;
+/// The longest input synthesis accepts, in seconds (a day): beyond it a time
+/// in a document or timing file is a typo, and the frames would not fit in
+/// memory anyway.
+pub const MAX_TIME: f64 = 86_400.0;
 /// AU (1e-5 rad) per degree.
 const AU_PER_DEGREE: f64 = std::f64::consts::PI / 180.0 * 1e5;
 
@@ -333,7 +337,7 @@ impl Timing {
                     .ok_or_else(|| err(line.len() + 1, format!("expected the {what} time")))?;
                 tok.parse::<f64>()
                     .ok()
-                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .filter(|x| x.is_finite() && (0.0..=MAX_TIME).contains(x))
                     .ok_or_else(|| {
                         err(
                             col(tok),
@@ -420,8 +424,43 @@ fn boundary_pause(kind: &str) -> f64 {
 }
 
 /// The time of every word: from the timing file, or estimated from the
-/// syllables at `speech_rate` with pauses at punctuation and boundaries.
+/// syllables at `speech_rate` with pauses at punctuation and boundaries. A
+/// timing file with phonemes but no words: the estimate stretched linearly
+/// onto the span of the phonemes (the visemes still follow the phonemes
+/// exactly; only the tags' anchors are estimated).
 pub fn time_words(doc: &Document, opts: &Options) -> Result<Vec<WordTime>, SynthError> {
+    if let Some(t) = opts
+        .timing
+        .as_ref()
+        .filter(|t| t.words.is_empty() && !t.phonemes.is_empty())
+    {
+        let est = time_words(
+            doc,
+            &Options {
+                timing: None,
+                ..opts.clone()
+            },
+        )?;
+        let (Some(first), Some(last)) = (est.first(), est.last()) else {
+            return Ok(est);
+        };
+        let (e0, e1) = (first.start, last.end);
+        let p0 = t
+            .phonemes
+            .iter()
+            .map(|p| p.start)
+            .fold(f64::INFINITY, f64::min);
+        let p1 = t.phonemes.iter().map(|p| p.end).fold(0.0, f64::max);
+        let k = if e1 > e0 { (p1 - p0) / (e1 - e0) } else { 1.0 };
+        let map = |x: f64| p0 + (x - e0) * k;
+        return Ok(est
+            .iter()
+            .map(|w| WordTime {
+                start: map(w.start),
+                end: map(w.end),
+            })
+            .collect());
+    }
     if let Some(t) = &opts.timing {
         if t.words.len() != doc.words.len() {
             return Err(SynthError::Invalid(format!(
@@ -512,6 +551,11 @@ struct Planner<'a> {
     opts: &'a Options,
     x: Expressivity,
     signals: Vec<Signal>,
+    /// The next emotion is faked: a put-on expression lacks the muscles few
+    /// people move at will, the ones around the eyes (Ekman's "reliable
+    /// muscles"; the Duchenne marker of a felt smile), so the eyelid and
+    /// cheek FAPs (groups 3 and 5) are left out.
+    fake: bool,
 }
 
 impl Planner<'_> {
@@ -547,6 +591,9 @@ impl Planner<'_> {
             .collect();
         self.x.apply_power(&mut v, &e.archetype_weights());
         fill_lips(&mut v);
+        if self.fake {
+            v.retain(|&(n, _)| !matches!(n, 19..=30 | 39..=42));
+        }
         let phases = self.x.apply(&envelope::expression_phases(intensity, total));
         self.push(&format!("emotion {}", e.name), Envelope::new(t0, phases), v);
         Ok(())
@@ -661,20 +708,27 @@ pub fn plan_document(doc: &Document, name: &str, opts: &Options) -> Result<Plan,
         opts,
         x: opts.expressivity,
         signals: Vec::new(),
+        fake: false,
     };
     p.speech(doc, &words);
     for (i, tag) in doc.tags.iter().enumerate() {
         let t0 = anchor_time(&words, &tag.start, false);
         let t1 = anchor_time(&words, &tag.end, true).max(t0);
         match &tag.kind {
-            TagKind::Emotion { spec, intensity } => {
+            TagKind::Emotion {
+                spec,
+                intensity,
+                fake,
+            } => {
                 let total = t1 - t0 + envelope::DEFAULT_RELEASE;
-                p.emotion(spec, *intensity, t0, Some(total), i as u64 + 1)
-                    .map_err(|e| SynthError::Markup {
-                        at: tag.at.clone(),
-                        tag: tag.name.clone(),
-                        message: e.to_string(),
-                    })?;
+                p.fake = *fake;
+                let r = p.emotion(spec, *intensity, t0, Some(total), i as u64 + 1);
+                p.fake = false;
+                r.map_err(|e| SynthError::Markup {
+                    at: tag.at.clone(),
+                    tag: tag.name.clone(),
+                    message: e.to_string(),
+                })?;
             }
             TagKind::Performative { kind } => {
                 let perf = behaviour()
@@ -750,6 +804,11 @@ pub fn plan_document(doc: &Document, name: &str, opts: &Options) -> Result<Plan,
         .chain(words.last().map(|w| w.end))
         .fold(0.0f64, f64::max);
     let duration = end + 0.2;
+    if !(duration.is_finite() && duration <= MAX_TIME) {
+        return Err(SynthError::Invalid(format!(
+            "the document would last {duration:.0} s, more than the {MAX_TIME:.0} s synthesis accepts: check its times"
+        )));
+    }
     let blinks = if opts.blinks {
         blinks(opts.seed, duration)
     } else {
@@ -804,6 +863,7 @@ pub fn plan_emotion(
         opts,
         x: opts.expressivity,
         signals: Vec::new(),
+        fake: false,
     };
     p.emotion(spec, intensity, 0.0, duration, 1)?;
     let end = p.signals.iter().map(|s| s.env.end()).fold(0.0f64, f64::max);
