@@ -17,6 +17,7 @@ mod pending;
 mod play;
 mod ports;
 mod render;
+mod report_files;
 mod scan;
 mod synth;
 

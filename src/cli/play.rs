@@ -99,24 +99,18 @@ pub fn run(args: Args) -> CliResult {
             "--duration must be a positive number of seconds, found {d}"
         )));
     }
-    let sampler = Arc::new(Sampler::new(&timeline, &rig.params));
-    let options = RunOptions {
-        duration: args.duration,
-        realtime: !args.sim_clock,
-        series: true,
-        input_name: args.input.display().to_string(),
-    };
-    let report = if args.sim_clock {
-        let clocks: Vec<SimClock> = rig.buses.iter().map(|_| SimClock::new()).collect();
-        go(&rig, &args, sampler, clocks, &options, None)?
-    } else {
-        if let Err(w) = rt::lock_memory() {
-            eprintln!("animatron: warning: {w}");
-        }
-        let c = clock::monotonic();
-        let clocks = rig.buses.iter().map(|_| c.clone()).collect();
-        go(&rig, &args, sampler, clocks, &options, Some(target))?
-    };
+    let report = run_timeline(
+        &rig,
+        &timeline,
+        &PlayOptions {
+            sim_clock: args.sim_clock,
+            target,
+            record: args.record.clone(),
+            duration: args.duration,
+            input_name: args.input.display().to_string(),
+            progress: None,
+        },
+    )?;
     for b in &report.buses {
         if b.scheduling.contains("refused") {
             eprintln!("animatron: warning: bus `{}`: {}", b.name, b.scheduling);
@@ -124,11 +118,12 @@ pub fn run(args: Args) -> CliResult {
     }
     print!("{}", report.summary());
     if let Some(dir) = &args.report {
-        std::fs::create_dir_all(dir).map_err(|e| Failure(format!("{}: {e}", dir.display())))?;
-        let path = dir.join("report.json");
-        std::fs::write(&path, report.to_json())
-            .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
-        println!("report: {}", path.display());
+        let files = super::report_files::write_report(&report, dir)?;
+        println!(
+            "report: {} ({} files: report.json and plots)",
+            dir.display(),
+            files.len()
+        );
     }
     if let Some(b) = report.buses.iter().find(|b| b.ended.starts_with("gave up")) {
         return Err(Failure(format!(
@@ -143,9 +138,50 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
+/// How to play a timeline on a rig (what `play` and `demo` share).
+pub struct PlayOptions {
+    /// Run on the simulated clock, every bus in process (Dynamixel only).
+    pub sim_clock: bool,
+    /// On the real clock: the rig's hardware, or emulators behind ptys.
+    pub target: Target,
+    /// Capture file base name (one file per bus).
+    pub record: Option<PathBuf>,
+    pub duration: Option<f64>,
+    pub input_name: String,
+    /// Called every 10 ms of wall time with the seconds played so far.
+    pub progress: Option<Box<dyn Fn(f64)>>,
+}
+
+/// Play `timeline` on `rig` to the end (or `duration`, or a signal) and
+/// return the run report.
+pub fn run_timeline(
+    rig: &Rig,
+    timeline: &Timeline,
+    opts: &PlayOptions,
+) -> Result<RunReport, Failure> {
+    let sampler = Arc::new(Sampler::new(timeline, &rig.params));
+    let options = RunOptions {
+        duration: opts.duration,
+        realtime: !opts.sim_clock,
+        series: true,
+        input_name: opts.input_name.clone(),
+    };
+    if opts.sim_clock {
+        let clocks: Vec<SimClock> = rig.buses.iter().map(|_| SimClock::new()).collect();
+        go(rig, opts, sampler, clocks, &options, None)
+    } else {
+        if let Err(w) = rt::lock_memory() {
+            eprintln!("animatron: warning: {w}");
+        }
+        let c = clock::monotonic();
+        let clocks = rig.buses.iter().map(|_| c.clone()).collect();
+        go(rig, opts, sampler, clocks, &options, Some(opts.target))
+    }
+}
+
 fn go<C: Clock>(
     rig: &Rig,
-    args: &Args,
+    args: &PlayOptions,
     sampler: Arc<Sampler>,
     clocks: Vec<C>,
     options: &RunOptions,
@@ -194,6 +230,7 @@ fn go<C: Clock>(
     signal::install();
     let control = RunControl::new();
     let seen = signal::count();
+    let started = std::time::Instant::now();
     let report = crate::control::run(
         rig,
         Input::Timeline(sampler),
@@ -201,10 +238,15 @@ fn go<C: Clock>(
         clocks,
         control,
         options,
-        |c| match signal::count() - seen {
-            0 => {}
-            1 => c.stop(),
-            _ => c.abort(),
+        |c| {
+            if let Some(p) = &args.progress {
+                p(started.elapsed().as_secs_f64());
+            }
+            match signal::count() - seen {
+                0 => {}
+                1 => c.stop(),
+                _ => c.abort(),
+            }
         },
     )?;
     Ok(report)

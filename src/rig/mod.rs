@@ -11,8 +11,8 @@
 
 pub mod device;
 pub mod map;
-pub mod shown;
 pub mod schema;
+pub mod shown;
 
 use std::collections::{BTreeMap, HashMap};
 use std::fmt;

@@ -3,8 +3,8 @@
 //! can sit beside the face the input asked for and limits, lag and
 //! calibration show as a visible gap.
 
-use super::map::{Map, Param};
 use super::Rig;
+use super::map::{Map, Param};
 use crate::mpeg4::FapFrame;
 
 /// The FAP a channel shows, and how: the parameter its map reads first, and
@@ -31,7 +31,9 @@ pub fn shown_frame(rig: &Rig, native: &[f64]) -> FapFrame {
         if !p.is_finite() {
             continue;
         }
-        let Some((fap, alone)) = primary_fap(rig, &c.map) else { continue };
+        let Some((fap, alone)) = primary_fap(rig, &c.map) else {
+            continue;
+        };
         let value = if alone {
             c.inverse(p)
         } else {
@@ -42,7 +44,10 @@ pub fn shown_frame(rig: &Rig, native: &[f64]) -> FapFrame {
             }
         };
         if let Some(v) = value.filter(|v| v.is_finite()) {
-            f.set(fap as usize, v.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32);
+            f.set(
+                fap as usize,
+                v.round().clamp(i32::MIN as f64, i32::MAX as f64) as i32,
+            );
         }
     }
     f
