@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 mod bench_bus;
 mod bench_synth;
 mod check;
+mod demo;
 mod fit;
 pub mod inspect;
 mod pending;
@@ -202,7 +203,7 @@ pub fn main() -> ExitCode {
 pub fn run(command: Command) -> CliResult {
     match command {
         Command::Inspect { file } => inspect::run(&file),
-        Command::Demo { .. } => pending::not_landed("demo", 7),
+        Command::Demo { out } => demo::run(&out),
         Command::Synth {
             input,
             output,

@@ -1,0 +1,243 @@
+//! `animatron demo [--out DIR]`: the whole data flow on embedded defaults.
+//! Synthesise the bundled APML script, play it in real time on the
+//! reference head over emulated Dynamixel buses (the real backend, over
+//! ptys), then write what a user wants to look at: the .fap/.bap, the
+//! captures, report.json and its plots, the face as asked and as the robot
+//! showed it, and the paper's figures.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::play::{PlayOptions, run_timeline};
+use super::{CliResult, Failure};
+use crate::bus::hw::Target;
+use crate::control::{RunReport, Timeline};
+use crate::mpeg4::file;
+use crate::mpeg4::{FAP_SLOTS, FapSequence, Held};
+use crate::render::sheet::{SheetOptions, paper_figures, side_by_side};
+use crate::render::{FaceOptions, anim};
+use crate::rig::{Rig, shown::shown_frame};
+use crate::synth::{self, expression};
+
+/// The script: a greeting and the expressions of the seed paper.
+const SCRIPT: &str = include_str!("../../examples/demo.xml");
+/// The rig: the 24-channel Dynamixel reference head.
+const RIG: &str = include_str!("../../config/rigs/reference-head.toml");
+const RIG_NAME: &str = "config/rigs/reference-head.toml";
+
+fn write(path: &Path, bytes: &[u8], written: &mut Vec<PathBuf>) -> Result<(), Failure> {
+    std::fs::write(path, bytes).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    written.push(path.to_path_buf());
+    Ok(())
+}
+
+/// A one-line progress bar on stderr, redrawn at most every 100 ms.
+fn progress(total: f64) -> impl Fn(f64) {
+    use std::io::IsTerminal;
+    let tty = std::io::stderr().is_terminal();
+    let last = std::cell::Cell::new(-1.0f64);
+    move |t: f64| {
+        // A log file gets no bar: only a terminal redraws a line.
+        if !tty || t - last.get() < 0.1 || last.get() >= total {
+            return;
+        }
+        last.set(t);
+        let width = 30;
+        let done = ((t / total).clamp(0.0, 1.0) * width as f64).round() as usize;
+        let mut e = std::io::stderr().lock();
+        let _ = write!(
+            e,
+            "\rplaying  [{}{}] {:>5.1} / {:.1} s",
+            "#".repeat(done),
+            ".".repeat(width - done),
+            t.min(total),
+            total
+        );
+        let _ = e.flush();
+    }
+}
+
+pub fn run(out: &Path) -> CliResult {
+    let started = Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| Failure(format!("{}: {e}", out.display())))?;
+    let mut written = Vec::new();
+
+    // 1. Synthesis: APML in, FAP and BAP streams out.
+    let (fap, bap) = synth::synthesize_apml(SCRIPT, "demo.xml", &synth::plan::Options::default())
+        .map_err(|e| Failure(e.to_string()))?;
+    write(
+        &out.join("demo.fap"),
+        file::fap_to_string(&fap).as_bytes(),
+        &mut written,
+    )?;
+    write(
+        &out.join("demo.bap"),
+        file::bap_to_string(&bap).as_bytes(),
+        &mut written,
+    )?;
+    let timeline = Timeline {
+        fap: Some(fap.clone()),
+        bap: Some(bap),
+    };
+    let duration = timeline.duration();
+    eprintln!(
+        "synthesised {duration:.1} s from the bundled script ({} FAP frames)",
+        fap.frames.len()
+    );
+
+    // 2. The rig, and the run on it in real time over emulated hardware.
+    let rig = Rig::parse(RIG, RIG_NAME).map_err(|e| Failure(e.to_string()))?;
+    let capture = out.join("capture.cap");
+    let report = run_timeline(
+        &rig,
+        &timeline,
+        &PlayOptions {
+            sim_clock: false,
+            target: Target::Emulated,
+            record: Some(capture.clone()),
+            duration: None,
+            input_name: "demo.fap + demo.bap".into(),
+            progress: Some(Box::new(progress(duration))),
+        },
+    )?;
+    if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        eprintln!();
+    }
+    for i in 0..rig.buses.len() {
+        written.push(super::play::record_path(&capture, &rig, i));
+    }
+    written.extend(super::report_files::write_report(&report, out)?);
+
+    // 3. Pictures: the face as the FAPs asked, and beside it the face the
+    //    servos made, read back through the rig's inverse maps.
+    let face = FaceOptions::default().with_distances(rig.face);
+    let gif = out.join("face.gif");
+    let f = std::fs::File::create(&gif).map_err(|e| Failure(format!("{}: {e}", gif.display())))?;
+    anim::write_gif(&fap, &face, std::io::BufWriter::new(f))?;
+    written.push(gif);
+    let robot = out.join("robot.gif");
+    write_robot_gif(&rig, &fap, &report, &robot)?;
+    written.push(robot);
+    let sheet_options = SheetOptions {
+        face: SheetOptions::default().face.with_distances(rig.face),
+        ..SheetOptions::default()
+    };
+    let figures = paper_figures(
+        |p| {
+            expression::apex_with(
+                p.emotion,
+                &expression::Choice::centre(p.profile.unwrap_or(0)),
+            )
+        },
+        &sheet_options,
+    )
+    .map_err(|e| Failure(e.to_string()))?;
+    write(&out.join("figures.png"), &figures.to_png()?, &mut written)?;
+
+    // 4. The summary.
+    let limit_hits: u64 = report.channels.iter().map(|c| c.limit_hits).sum();
+    let limited: u64 = report
+        .channels
+        .iter()
+        .map(|c| c.velocity_limited + c.acceleration_limited)
+        .sum();
+    println!(
+        "demo: rig `{}`, {} channels on {} buses",
+        rig.name,
+        rig.channels.len(),
+        rig.buses.len()
+    );
+    println!(
+        "  played {:.2} s of {:.2} s synthesised, in real time",
+        report.played_s, duration
+    );
+    for b in &report.buses {
+        println!(
+            "  bus `{}`: {} ticks at {} Hz, tick lateness p99 {:.0} µs (max {:.0} µs), {} overruns{}",
+            b.name,
+            b.ticks,
+            b.rate_hz,
+            b.lateness.p99_us,
+            b.lateness.max_us,
+            b.overruns,
+            if b.faults.is_empty() {
+                String::new()
+            } else {
+                format!(", {} faults", b.faults.len())
+            }
+        );
+        for f in &b.faults {
+            println!("    fault: {f}");
+        }
+    }
+    println!(
+        "  limit hits {limit_hits} (position), {limited} ticks shaped by the velocity or acceleration limit"
+    );
+    let plots = written
+        .iter()
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "png")
+                && p.parent().is_some_and(|d| d.ends_with("plots"))
+        })
+        .count();
+    println!("  wrote {} files to {}:", written.len(), out.display());
+    for p in written
+        .iter()
+        .filter(|p| !p.parent().is_some_and(|d| d.ends_with("plots")))
+    {
+        println!("    {}", p.display());
+    }
+    println!("    {} plots in {}", plots, out.join("plots").display());
+    println!("  took {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The asked face beside the shown face, one GIF frame per tick sampled at
+/// 12.5 fps (every other 25 fps frame) to keep the file small.
+fn write_robot_gif(
+    rig: &Rig,
+    fap: &FapSequence,
+    report: &RunReport,
+    path: &Path,
+) -> Result<(), Failure> {
+    let options = SheetOptions {
+        face: FaceOptions::default()
+            .with_size(200, 250)
+            .with_distances(rig.face),
+        title: Some("asked (left) and what the servos show (right)".into()),
+        ..SheetOptions::default()
+    };
+    // The report's series are in each channel's unit; back to native.
+    let by_name = |name: &str| report.channels.iter().find(|c| c.name == name);
+    let step = 2usize;
+    let dt = 1.0 / fap.fps;
+    let mut held: Held<FAP_SLOTS> = Held::default();
+    let mut frames = Vec::new();
+    let mut native = vec![f64::NAN; rig.channels.len()];
+    for (k, f) in fap.frames.iter().enumerate() {
+        held.apply(f);
+        if k % step != 0 {
+            continue;
+        }
+        let t = k as f64 * dt;
+        for (i, c) in rig.channels.iter().enumerate() {
+            native[i] = by_name(&c.name)
+                .and_then(|r| {
+                    let s = &r.series;
+                    let idx = ((t - s.t0) / s.dt).round();
+                    (idx >= 0.0)
+                        .then(|| s.achieved.get(idx as usize).copied())
+                        .flatten()
+                })
+                .map_or(f64::NAN, |u| c.to_native.apply(u as f64));
+        }
+        let shown = shown_frame(rig, &native);
+        let pic = side_by_side(("asked", &held), ("shown", &shown), &options);
+        frames.push((pic, dt * step as f64));
+    }
+    let palette = crate::render::Palette::default();
+    let f = std::fs::File::create(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    anim::write_pictures_gif(std::io::BufWriter::new(f), frames, &palette)?;
+    Ok(())
+}
