@@ -704,11 +704,16 @@ pub struct DynamixelBus {
     /// Host limits times this margin become the servo's own profile, so the
     /// servo's profile never fights the host's ramp but still stops a runaway.
     pub profile_margin: f64,
+    /// Calls to `read` so far. Probes and error reads are scheduled in
+    /// calls, not wall time, so a replayed session sends the same bytes at
+    /// the same ticks as the recorded one.
     calls: u32,
     started: Instant,
-    probe_at: Instant,
-    probe_backoff: Duration,
-    errors_at: Instant,
+    probe_at: u32,
+    probe_backoff: u32,
+    errors_at: u32,
+    /// Read Hardware Error Status every this many calls (100 ≈ 1 s at 100 Hz).
+    pub errors_every: u32,
     /// Per servo: was it answering at the last read, and its last error bits.
     answering: Vec<bool>,
     reported_bits: Vec<u8>,
@@ -724,9 +729,10 @@ impl DynamixelBus {
             profile_margin: 1.25,
             calls: 0,
             started: now,
-            probe_at: now,
-            probe_backoff: Duration::from_millis(50),
-            errors_at: now + Duration::from_secs(1),
+            probe_at: 5,
+            probe_backoff: 5,
+            errors_at: 100,
+            errors_every: 100,
             answering: Vec::new(),
             reported_bits: Vec::new(),
             events: Vec::with_capacity(MAX_EVENTS),
@@ -802,18 +808,20 @@ impl super::Bus for DynamixelBus {
         self.calls = self.calls.wrapping_add(1);
         let now = Instant::now();
         let at = now - self.started;
-        if now >= self.probe_at {
+        // Probing costs only when someone is missing; it backs off from 5
+        // to 100 calls (50 ms to 1 s at 100 Hz) while nobody comes back.
+        if self.calls >= self.probe_at {
             if self.dxl.probe_missing() > 0 {
-                self.probe_backoff = Duration::from_millis(50);
+                self.probe_backoff = 5;
             } else {
-                self.probe_backoff = (self.probe_backoff * 2).min(Duration::from_secs(1));
+                self.probe_backoff = (self.probe_backoff * 2).min(100);
             }
-            self.probe_at = now + self.probe_backoff;
+            self.probe_at = self.calls + self.probe_backoff;
         }
         let n = present.len().min(self.answering.len());
-        if now >= self.errors_at || (0..n).any(|i| self.dxl.alert(i)) {
+        if self.calls >= self.errors_at || (0..n).any(|i| self.dxl.alert(i)) {
             self.dxl.read_hardware_errors();
-            self.errors_at = now + Duration::from_secs(1);
+            self.errors_at = self.calls + self.errors_every.max(1);
         }
         if self.calls.is_multiple_of(self.feedback_every.max(1)) {
             self.dxl.read_feedback().map_err(io_error)?;

@@ -236,6 +236,33 @@ pub fn attach(
     Ok(a)
 }
 
+/// The real backend of a serial bus (Dynamixel, Maestro, SLCAN) on the port
+/// at `path`, and a line saying so. Used for hardware, for emulators on a
+/// pty, and for replaying a capture.
+pub fn open_serial(rig: &Rig, bus: &BusConfig, path: &str) -> Result<(Box<dyn Bus>, String), BusError> {
+    let n = bus.channels.len();
+    Ok(match bus.kind {
+        BusKind::Dynamixel => {
+            let timing = Timing { return_delay: (bus.return_delay_us / 2).min(254) as u8, ..Timing::default() };
+            let dxl = Dynamixel::open(Path::new(path), bus.baud, n, timing).map_err(|e| err(bus, e))?;
+            (Box::new(DynamixelBus::new(dxl)), format!("bus `{}`: Dynamixel on {path} at {} baud", bus.name, bus.baud))
+        }
+        BusKind::Maestro => {
+            let board = board_for(rig, bus);
+            let m = Maestro::open(path, bus.baud, board, framing(bus)).map_err(|e| err(bus, e))?;
+            (Box::new(MaestroBus::new(m)), format!("bus `{}`: Maestro ({board:?}) on {path} at {} baud", bus.name, bus.baud))
+        }
+        BusKind::RmdSlcan => {
+            let port = Slcan::open(path, bus.bitrate).map_err(|e| err(bus, e))?;
+            (
+                Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))),
+                format!("bus `{}`: RMD over SLCAN on {path} at {} bit/s", bus.name, bus.bitrate),
+            )
+        }
+        BusKind::RmdSocketcan => return Err(err(bus, "an rmd-socketcan bus has no serial port")),
+    })
+}
+
 /// A simulated CAN bus with one RMD motor per channel of `bus`.
 fn rmd_bus(rig: &Rig, bus: &BusConfig, candump: Option<Box<dyn Write + Send>>) -> CanBus {
     let mut can = CanBus::new(bus.bitrate);

@@ -53,3 +53,26 @@ pub fn dynamixel<C: Clock>(
     backend.return_delay_us = b.return_delay_us;
     Ok(backend)
 }
+
+/// A device shared between the link that drives it and whoever looks at it
+/// after the run (the replay command reads its replayer's verdict).
+pub struct Shared<D>(pub std::sync::Arc<std::sync::Mutex<D>>);
+
+impl<D: animatron_sim::Device> animatron_sim::Device for Shared<D> {
+    fn receive(&mut self, now: animatron_sim::clock::Nanos, bytes: &[u8], out: &mut Vec<animatron_sim::Reply>) {
+        if let Ok(mut d) = self.0.lock() {
+            d.receive(now, bytes, out);
+        }
+    }
+    fn advance(&mut self, now: animatron_sim::clock::Nanos) {
+        if let Ok(mut d) = self.0.lock() {
+            d.advance(now);
+        }
+    }
+    fn baud(&self) -> u32 {
+        self.0.lock().map_or(0, |d| d.baud())
+    }
+    fn unplugged(&self, now: animatron_sim::clock::Nanos) -> bool {
+        self.0.lock().is_ok_and(|d| d.unplugged(now))
+    }
+}

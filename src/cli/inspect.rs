@@ -28,7 +28,7 @@ pub fn describe(path: &Path) -> Result<String, Failure> {
 fn capture(path: &Path) -> Result<String, Failure> {
     let text =
         std::fs::read_to_string(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
-    if !text.starts_with("# animatron-sim serial capture") {
+    if !text.lines().take(3).any(|l| l.starts_with("# animatron-sim serial capture")) {
         return Err(Failure(format!(
             "{}: expected a .fap or .bap file, or a capture starting `# animatron-sim serial capture v1`",
             path.display()

@@ -197,7 +197,14 @@ fn go<C: Clock>(
                 }
                 let f =
                     File::create(&path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
-                Some(Box::new(std::io::BufWriter::new(f)))
+                let mut w = std::io::BufWriter::new(f);
+                // What `animatron replay` needs to rerun this session (serial
+                // captures only: a candump log stays as can-utils expects it).
+                if rig.buses[i].kind != BusKind::RmdSocketcan {
+                    writeln!(w, "{}", capture_note(&rig.buses[i].name, ports.is_none(), &args.input_name))
+                        .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+                }
+                Some(Box::new(w))
             }
             None => None,
         })
@@ -227,6 +234,37 @@ fn go<C: Clock>(
             _attached = Some(a);
         }
     }
+    run_backends(rig, sampler, backends, clocks, options, args.progress.as_deref())
+}
+
+/// The first line of a capture `play` records: the bus, the clock, the input.
+pub fn capture_note(bus: &str, simulated: bool, input: &str) -> String {
+    format!(
+        "# animatron play: bus={bus} clock={} input={input}",
+        if simulated { "simulated" } else { "real" }
+    )
+}
+
+/// What [`capture_note`] wrote: (bus, simulated clock, input).
+pub fn parse_capture_note(text: &str) -> Option<(String, bool, String)> {
+    let line = text.lines().find(|l| l.starts_with("# animatron play: "))?;
+    let rest = line.strip_prefix("# animatron play: ")?;
+    let bus = rest.strip_prefix("bus=")?.split(' ').next()?.to_string();
+    let simulated = rest.contains(" clock=simulated ");
+    let input = rest.split_once(" input=")?.1.to_string();
+    Some((bus, simulated, input))
+}
+
+/// Run prepared backends (one per bus, in rig order) to the end, forwarding
+/// Ctrl-C and SIGTERM: the first eases to neutral, the second cuts torque.
+pub fn run_backends<C: Clock>(
+    rig: &Rig,
+    sampler: Arc<Sampler>,
+    backends: Vec<Box<dyn Bus>>,
+    clocks: Vec<C>,
+    options: &RunOptions,
+    progress: Option<&dyn Fn(f64)>,
+) -> Result<RunReport, Failure> {
     signal::install();
     let control = RunControl::new();
     let seen = signal::count();
@@ -239,7 +277,7 @@ fn go<C: Clock>(
         control,
         options,
         |c| {
-            if let Some(p) = &args.progress {
+            if let Some(p) = progress {
                 p(started.elapsed().as_secs_f64());
             }
             match signal::count() - seen {
