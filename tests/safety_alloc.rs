@@ -3,12 +3,12 @@
 //! decode) after start-up.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::io::{self, Read, Write};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use animatron::bus::memory::CannedDxlLink as CannedLink;
 use animatron::bus::memory::MemoryBus;
-use animatron::bus::protocol2::{DxlBackend, Encoder, inst};
+use animatron::bus::protocol2::DxlBackend;
 use animatron::control::clock::SimClock;
 use animatron::control::{BusLoop, Input, RunControl, RunOptions, Sampler, Step, Timeline};
 use animatron::mpeg4::file::read_fap;
@@ -34,89 +34,6 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static A: Counting = Counting;
-
-/// A serial link that answers every Sync Read with canned status packets
-/// and every other instruction with an empty status, from fixed buffers.
-pub struct CannedLink {
-    ids: Vec<u8>,
-    replies: Vec<u8>,
-    ack: Vec<u8>,
-    out: Vec<u8>,
-    pos: usize,
-    serving: Serving,
-}
-
-#[derive(PartialEq)]
-enum Serving {
-    None,
-    Positions,
-    Ack(u8),
-}
-
-impl CannedLink {
-    pub fn new(ids: &[u8], position: u32) -> Self {
-        let mut replies = Vec::new();
-        let mut e = Encoder::new(64);
-        for &id in ids {
-            e.begin(id, inst::STATUS);
-            e.push(0);
-            e.push_u32(position);
-            replies.extend_from_slice(e.finish());
-        }
-        CannedLink {
-            ids: ids.to_vec(),
-            replies,
-            ack: vec![0; 16],
-            out: Vec::with_capacity(4096),
-            pos: 0,
-            serving: Serving::None,
-        }
-    }
-}
-
-impl Write for CannedLink {
-    fn write(&mut self, b: &[u8]) -> io::Result<usize> {
-        self.out.clear();
-        self.out
-            .extend_from_slice(&b[..b.len().min(self.out.capacity())]);
-        self.pos = 0;
-        self.serving = match b.get(7) {
-            Some(&inst::SYNC_READ) => Serving::Positions,
-            Some(&inst::SYNC_WRITE) => Serving::None,
-            _ => Serving::Ack(b[4]),
-        };
-        if let Serving::Ack(id) = self.serving {
-            let mut e = Encoder::new(16);
-            e.begin(id, inst::STATUS);
-            e.push(0);
-            let p = e.finish();
-            self.ack[..p.len()].copy_from_slice(p);
-            self.ack.truncate(p.len());
-        }
-        let _ = &self.ids;
-        Ok(b.len())
-    }
-    fn flush(&mut self) -> io::Result<()> {
-        Ok(())
-    }
-}
-
-impl Read for CannedLink {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        let src: &[u8] = match self.serving {
-            Serving::Positions => &self.replies,
-            Serving::Ack(_) => &self.ack,
-            Serving::None => &[],
-        };
-        let n = (src.len() - self.pos).min(buf.len());
-        if n == 0 {
-            return Err(io::Error::new(io::ErrorKind::TimedOut, "nothing to read"));
-        }
-        buf[..n].copy_from_slice(&src[self.pos..self.pos + n]);
-        self.pos += n;
-        Ok(n)
-    }
-}
 
 fn count_ticks<B: animatron::bus::Bus>(lp: &mut BusLoop<B, SimClock>, n: usize) -> u64 {
     for _ in 0..5 {

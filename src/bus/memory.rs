@@ -2,6 +2,9 @@
 //! (or not at all, for a device without feedback) and remembers the last
 //! targets and how many ticks it saw, without allocating per tick.
 
+use std::io::{self, Read, Write};
+
+use super::protocol2::{Encoder, inst};
 use super::{Bus, BusChannel, BusError};
 
 /// An in-memory bus.
@@ -63,5 +66,89 @@ impl Bus for MemoryBus {
     fn torque(&mut self, on: bool) -> Result<(), BusError> {
         self.torque = Some(on);
         Ok(())
+    }
+}
+
+/// A Dynamixel link that answers every Sync Read with canned status packets
+/// and every other instruction with an empty status, from fixed buffers: the
+/// protocol path without an emulator, for allocation tests and benchmarks.
+pub struct CannedDxlLink {
+    ids: Vec<u8>,
+    replies: Vec<u8>,
+    ack: Vec<u8>,
+    out: Vec<u8>,
+    pos: usize,
+    serving: Serving,
+}
+
+#[derive(PartialEq)]
+enum Serving {
+    None,
+    Positions,
+    Ack(u8),
+}
+
+impl CannedDxlLink {
+    pub fn new(ids: &[u8], position: u32) -> Self {
+        let mut replies = Vec::new();
+        let mut e = Encoder::new(64);
+        for &id in ids {
+            e.begin(id, inst::STATUS);
+            e.push(0);
+            e.push_u32(position);
+            replies.extend_from_slice(e.finish());
+        }
+        CannedDxlLink {
+            ids: ids.to_vec(),
+            replies,
+            ack: vec![0; 16],
+            out: Vec::with_capacity(4096),
+            pos: 0,
+            serving: Serving::None,
+        }
+    }
+}
+
+impl Write for CannedDxlLink {
+    fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+        self.out.clear();
+        self.out
+            .extend_from_slice(&b[..b.len().min(self.out.capacity())]);
+        self.pos = 0;
+        self.serving = match b.get(7) {
+            Some(&inst::SYNC_READ) => Serving::Positions,
+            Some(&inst::SYNC_WRITE) => Serving::None,
+            _ => Serving::Ack(b[4]),
+        };
+        if let Serving::Ack(id) = self.serving {
+            let mut e = Encoder::new(16);
+            e.begin(id, inst::STATUS);
+            e.push(0);
+            let p = e.finish();
+            self.ack[..p.len()].copy_from_slice(p);
+            self.ack.truncate(p.len());
+        }
+        let _ = &self.ids;
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Read for CannedDxlLink {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let src: &[u8] = match self.serving {
+            Serving::Positions => &self.replies,
+            Serving::Ack(_) => &self.ack,
+            Serving::None => &[],
+        };
+        let n = (src.len() - self.pos).min(buf.len());
+        if n == 0 {
+            return Err(io::Error::new(io::ErrorKind::TimedOut, "nothing to read"));
+        }
+        buf[..n].copy_from_slice(&src[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
     }
 }

@@ -148,9 +148,12 @@ impl Encoder {
     }
 }
 
-/// Receives status packets from a link into a fixed buffer.
+/// Receives status packets from a link into a fixed buffer. Bytes between
+/// `start` and `len` are unread; consuming a packet moves `start`, so a
+/// Sync Read of many servos copies nothing.
 struct Receiver {
     buf: Box<[u8]>,
+    start: usize,
     len: usize,
     /// Length of the packet last returned, still in `buf` for its params.
     pending: usize,
@@ -168,19 +171,32 @@ impl Receiver {
     fn new(cap: usize) -> Self {
         Receiver {
             buf: vec![0; cap].into_boxed_slice(),
+            start: 0,
             len: 0,
             pending: 0,
         }
     }
 
     fn clear(&mut self) {
+        self.start = 0;
         self.len = 0;
         self.pending = 0;
     }
 
     fn consume(&mut self, n: usize) {
-        self.buf.copy_within(n..self.len, 0);
-        self.len -= n;
+        self.start = (self.start + n).min(self.len);
+        if self.start == self.len {
+            self.start = 0;
+            self.len = 0;
+        }
+    }
+
+    /// Forget the packet last returned by `next`.
+    fn release(&mut self) {
+        let n = std::mem::take(&mut self.pending);
+        if n > 0 {
+            self.consume(n);
+        }
     }
 
     /// The next status packet, reading from `link` as needed. A packet with
@@ -188,31 +204,35 @@ impl Receiver {
     fn next(&mut self, link: &mut impl Read, expect: u32) -> Result<Status, BusError> {
         self.release();
         loop {
+            let avail = self.len - self.start;
             // Drop everything before a header.
-            match self.buf[..self.len].windows(4).position(|w| w == HEADER) {
+            match self.buf[self.start..self.len]
+                .windows(4)
+                .position(|w| w == HEADER)
+            {
                 Some(0) => {}
                 Some(p) => self.consume(p),
-                None => {
-                    let keep = self.len.min(3);
-                    self.consume(self.len - keep);
-                }
+                None => self.consume(avail - avail.min(3)),
             }
-            if self.len >= 7 && self.buf[..4] == HEADER {
-                let plen = u16::from_le_bytes([self.buf[5], self.buf[6]]) as usize;
+            let s = self.start;
+            let avail = self.len - s;
+            if avail >= 7 && self.buf[s..s + 4] == HEADER {
+                let plen = u16::from_le_bytes([self.buf[s + 5], self.buf[s + 6]]) as usize;
                 let total = 7 + plen;
                 if plen < 4 || total > self.buf.len() {
                     self.consume(4);
                     continue;
                 }
-                if self.len >= total {
-                    let crc = u16::from_le_bytes([self.buf[total - 2], self.buf[total - 1]]);
-                    if crc16(&self.buf[..total - 2]) != crc || self.buf[7] != inst::STATUS {
+                if avail >= total {
+                    let pkt = &self.buf[s..s + total];
+                    let crc = u16::from_le_bytes([pkt[total - 2], pkt[total - 1]]);
+                    if crc16(&pkt[..total - 2]) != crc || pkt[7] != inst::STATUS {
                         self.consume(4);
                         continue;
                     }
                     // Unstuff the parameters in place (FF FF FD FD → FF FF FD).
-                    let (start, mut end) = (9, total - 2);
-                    let mut i = start;
+                    let (first, mut end) = (s + 9, s + total - 2);
+                    let mut i = first;
                     while i + 3 < end {
                         if self.buf[i..i + 4] == [0xFF, 0xFF, 0xFD, 0xFD] {
                             self.buf.copy_within(i + 4..end, i + 3);
@@ -220,20 +240,26 @@ impl Receiver {
                         }
                         i += 1;
                     }
-                    let s = Status {
-                        id: self.buf[4],
-                        error: self.buf[8],
-                        params: (start, end),
-                    };
-                    // Keep the parameters readable until the next call: move
-                    // the remainder after them only on the next read.
                     self.pending = total;
-                    return Ok(s);
+                    return Ok(Status {
+                        id: self.buf[s + 4],
+                        error: self.buf[s + 8],
+                        params: (first, end),
+                    });
                 }
             }
             let cap = self.buf.len();
             if self.len == cap {
-                self.consume(cap / 2);
+                // Make room: move the unread bytes down, or drop half of a
+                // buffer full of noise.
+                if self.start > 0 {
+                    self.buf.copy_within(self.start..self.len, 0);
+                    self.len -= self.start;
+                    self.start = 0;
+                } else {
+                    self.consume(cap / 2);
+                    continue;
+                }
             }
             match link.read(&mut self.buf[self.len..]) {
                 Ok(0) => return Err(BusError::Timeout { id: expect }),
@@ -413,16 +439,6 @@ impl<L: Read + Write + Send> DxlBackend<L> {
         match first_error {
             Some(e) => Err(e),
             None => Ok(()),
-        }
-    }
-}
-
-impl Receiver {
-    /// Forget the packet last returned by `next`.
-    fn release(&mut self) {
-        let n = std::mem::take(&mut self.pending);
-        if n > 0 && n <= self.len {
-            self.consume(n);
         }
     }
 }

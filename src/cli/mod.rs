@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench;
 mod check;
 pub mod inspect;
 mod pending;
@@ -208,6 +209,6 @@ pub fn run(command: Command) -> CliResult {
         } => scan::run(&port, &protocol, baud.as_deref(), None),
         Command::Replay { .. } => pending::not_landed("replay", 5),
         Command::Fit { .. } => pending::not_landed("fit", 6),
-        Command::Bench { .. } => pending::not_landed("bench", 4),
+        Command::Bench { what } => bench::run(&what),
     }
 }

@@ -15,6 +15,7 @@
 //! - [`run`]: the loop and the threads.
 //! - [`rt`], [`signal`]: real-time privileges and Ctrl-C/SIGTERM.
 
+pub mod bench;
 pub mod clock;
 pub mod metrics;
 pub mod report;

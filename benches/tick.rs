@@ -1,0 +1,46 @@
+//! One control tick of the 24-channel reference head on one bus: sample the
+//! timeline, map through the rig, apply safety, encode the Sync Write, and
+//! (in `tick_24_channels_with_read`) decode the 24 Sync Read replies, canned
+//! so that no emulator is measured.
+
+use std::time::{Duration, Instant};
+
+use animatron::control::Step;
+use animatron::control::bench::{busy_timeline, canned_loop, one_bus_reference};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn tick(c: &mut Criterion) {
+    let text = std::fs::read_to_string("config/rigs/reference-head.toml").unwrap();
+    let rig = one_bus_reference(&text).unwrap();
+    let timeline = busy_timeline(&rig, 600.0);
+    for (name, read) in [
+        ("tick_24_channels", false),
+        ("tick_24_channels_with_read", true),
+    ] {
+        c.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut lp = canned_loop(&rig, &timeline, read);
+                let mut spent = Duration::ZERO;
+                let mut left = iters;
+                while left > 0 {
+                    let n = left.min(1000);
+                    let t0 = Instant::now();
+                    let mut done = false;
+                    for _ in 0..n {
+                        done |= lp.tick() == Step::Done;
+                    }
+                    spent += t0.elapsed();
+                    left -= n;
+                    if done {
+                        // The input ran out: start again, off the clock.
+                        lp = canned_loop(&rig, &timeline, read);
+                    }
+                }
+                spent
+            })
+        });
+    }
+}
+
+criterion_group!(benches, tick);
+criterion_main!(benches);
