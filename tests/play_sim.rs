@@ -36,10 +36,7 @@ fn play(rig: &Rig, timeline: &Timeline) -> (RunReport, Vec<Vec<u8>>) {
     let backends: Vec<Box<dyn Bus>> = clocks
         .iter()
         .enumerate()
-        .map(|(i, c)| {
-            Box::new(sim::dynamixel(rig, i, c.clone(), Some(Box::new(sinks[i].clone()))).unwrap())
-                as Box<dyn Bus>
-        })
+        .map(|(i, c)| sim::any(rig, i, c.clone(), Some(Box::new(sinks[i].clone()))).unwrap())
         .collect();
     let sampler = Arc::new(Sampler::new(timeline, &rig.params));
     let report = run(
@@ -228,15 +225,54 @@ fn play_runs_on_the_real_clock() {
 }
 
 #[test]
-fn maestro_and_rmd_rigs_say_what_is_missing() {
-    for rig in ["config/rigs/maestro-face.toml", "config/rigs/rmd-neck.toml"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
-            .args(["play", FAP, "--rig", rig, "--bus", "sim", "--sim-clock"])
-            .output()
-            .unwrap();
-        assert!(!out.status.success());
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(stderr.contains("lands with issue 5"), "{stderr}");
-        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+fn an_rmd_rig_says_what_is_missing() {
+    let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
+        .args([
+            "play",
+            FAP,
+            "--rig",
+            "config/rigs/rmd-neck.toml",
+            "--bus",
+            "sim",
+            "--sim-clock",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("lands with issue 5"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+}
+
+#[test]
+fn the_maestro_face_plays_on_the_emulated_board_and_ends_at_neutral() {
+    let rig = Rig::load("config/rigs/maestro-face.toml".as_ref()).unwrap();
+    let (report, captures) = play(&rig, &smile());
+    assert_eq!(report.buses[0].ended, "end of input");
+    // Hobby servos report nothing: no tracking figure, no invented one.
+    assert!(report.channels.iter().all(|c| c.tracking_rms.is_nan()));
+    // The last bytes sent are one Set Multiple Targets (Pololu protocol,
+    // device 12: AA 0C 1F, 12 targets from channel 0) holding every
+    // channel at its neutral pulse (after_stop = "hold").
+    let text = String::from_utf8(captures[0].clone()).unwrap();
+    let last = text.lines().rev().find(|l| l.contains(" > ")).unwrap();
+    let hex: String = last
+        .split(" > ")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    let bytes: Vec<u8> = (0..hex.len() / 2)
+        .map(|i| u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap())
+        .collect();
+    assert_eq!(&bytes[..5], &[0xAA, 0x0C, 0x1F, 12, 0]);
+    for (i, c) in rig.channels.iter().enumerate() {
+        let t = u16::from(bytes[5 + 2 * i]) | u16::from(bytes[6 + 2 * i]) << 7;
+        assert!(
+            (f64::from(t) - c.neutral).abs() <= 1.0,
+            "{}: {t} vs {}",
+            c.name,
+            c.neutral
+        );
     }
 }

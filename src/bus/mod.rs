@@ -13,13 +13,15 @@
 //!   decodes with its own code, so the two check each other.
 //! - [`memory`]: a test double that remembers what it was sent.
 //! - [`sim`]: attaches a rig's buses to animatron-sim's emulators in process.
-//! - [`dynamixel`] (on `dynamixel2`), [`maestro`], [`rmd`] over [`can`] or
-//!   [`slcan`]: the hardware backends of issue 5, not yet behind [`Bus`].
+//! - [`maestro_bus`]: issue 5's [`maestro`] backend behind [`Bus`].
+//! - [`dynamixel`] (on `dynamixel2`), [`rmd`] over [`can`] or [`slcan`]: the
+//!   hardware backends of issue 5, not yet behind [`Bus`].
 
 pub mod can;
 pub mod capture;
 pub mod dynamixel;
 pub mod maestro;
+pub mod maestro_bus;
 pub mod memory;
 pub mod ports;
 pub mod protocol2;

@@ -6,10 +6,13 @@
 
 use std::io::Write;
 
+use animatron_sim::maestro::{Maestro as MaestroEmu, MaestroModel};
 use animatron_sim::{ByteLink, Clock, DxlBus, Model, Recorder};
 
-use super::BusError;
+use super::maestro::{Board, Framing, Maestro};
+use super::maestro_bus::MaestroBus;
 use super::protocol2::DxlBackend;
+use super::{Bus, BusError};
 use crate::rig::{BusKind, Rig};
 
 /// The link a simulated Dynamixel bus runs over.
@@ -35,9 +38,7 @@ pub fn dynamixel<C: Clock>(
 ) -> Result<DxlBackend<SimDxlLink<C>>, BusError> {
     let b = &rig.buses[bus];
     if b.kind != BusKind::Dynamixel {
-        return Err(BusError::Unsupported(
-            "the simulator emulates Dynamixel buses so far; Maestro and RMD emulation lands with issue 5",
-        ));
+        return Err(BusError::Unsupported("not a Dynamixel bus"));
     }
     let mut emu = DxlBus::new(b.baud);
     for &i in &b.channels {
@@ -52,4 +53,68 @@ pub fn dynamixel<C: Clock>(
     let mut backend = DxlBackend::new(ByteLink::new(rec, clock));
     backend.return_delay_us = b.return_delay_us;
     Ok(backend)
+}
+
+/// The link a simulated Maestro runs over.
+pub type SimMaestroLink<C> = ByteLink<Recorder<MaestroEmu>, C>;
+
+/// An emulated Mini Maestro (the smallest that has every channel of the
+/// bus) for bus `bus` of `rig`, each channel at its home, driven by issue
+/// 5's Maestro backend with the Pololu protocol and the rig's device number.
+pub fn maestro<C: Clock>(
+    rig: &Rig,
+    bus: usize,
+    clock: C,
+    record: Option<Box<dyn Write + Send>>,
+) -> Result<MaestroBus<SimMaestroLink<C>>, BusError> {
+    let b = &rig.buses[bus];
+    if b.kind != BusKind::Maestro {
+        return Err(BusError::Unsupported("not a Maestro bus"));
+    }
+    let top = b
+        .channels
+        .iter()
+        .map(|&i| rig.channels[i].id)
+        .max()
+        .unwrap_or(0);
+    let (model, board) = match top {
+        0..=11 => (MaestroModel::Mini12, Board::Mini12),
+        12..=17 => (MaestroModel::Mini18, Board::Mini18),
+        _ => (MaestroModel::Mini24, Board::Mini24),
+    };
+    let mut home = vec![0u16; model.channels()];
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        if let Some(h) = home.get_mut(c.id as usize) {
+            *h = c.home.round().clamp(0.0, 16383.0) as u16;
+        }
+    }
+    let mut rec = Recorder::new(MaestroEmu::new(model, b.baud, b.device, &home));
+    if let Some(sink) = record {
+        rec = rec.with_sink(sink);
+    }
+    let link = ByteLink::new(rec, clock);
+    Ok(MaestroBus::new(Maestro::new(
+        link,
+        board,
+        Framing::Pololu { device: b.device },
+    )))
+}
+
+/// The emulator-backed [`Bus`] for any bus of `rig` the simulator has an
+/// emulator for (Dynamixel, Maestro). RMD emulation over CAN is not wired
+/// into `play` yet.
+pub fn any<C: Clock>(
+    rig: &Rig,
+    bus: usize,
+    clock: C,
+    record: Option<Box<dyn Write + Send>>,
+) -> Result<Box<dyn Bus>, BusError> {
+    match rig.buses[bus].kind {
+        BusKind::Dynamixel => Ok(Box::new(dynamixel(rig, bus, clock, record)?)),
+        BusKind::Maestro => Ok(Box::new(maestro(rig, bus, clock, record)?)),
+        BusKind::RmdSocketcan | BusKind::RmdSlcan => Err(BusError::Unsupported(
+            "`play --bus sim` has no RMD emulator wired in yet (issue 5); Dynamixel and Maestro rigs run",
+        )),
+    }
 }

@@ -11,7 +11,7 @@ use crate::bus::{Bus, sim};
 use crate::control::clock::{self, Clock, SimClock};
 use crate::control::{Input, RunControl, RunOptions, RunReport, Sampler, Timeline, rt, signal};
 use crate::mpeg4::file::{self, Kind};
-use crate::rig::{BusKind, Rig};
+use crate::rig::Rig;
 
 pub struct Args {
     pub input: PathBuf,
@@ -83,9 +83,9 @@ pub fn run(args: Args) -> CliResult {
             ));
         }
     }
-    if let Some(b) = rig.buses.iter().find(|b| b.kind != BusKind::Dynamixel) {
+    if let Some(b) = rig.buses.iter().find(|b| b.kind.is_can()) {
         return Err(Failure(format!(
-            "bus `{}` is a {} bus: `play --bus sim` emulates Dynamixel buses so far; Maestro and RMD emulation lands with issue 5",
+            "bus `{}` is an {} bus: `play --bus sim` emulates Dynamixel and Maestro buses so far; RMD emulation in `play` lands with issue 5",
             b.name, b.kind
         )));
     }
@@ -162,7 +162,7 @@ fn go<C: Clock>(
             }
             None => None,
         };
-        backends.push(Box::new(sim::dynamixel(rig, i, clock.clone(), sink)?));
+        backends.push(sim::any(rig, i, clock.clone(), sink)?);
     }
     signal::install();
     let control = RunControl::new();

@@ -140,14 +140,21 @@ impl RunReport {
             "v-limited",
             "a-limited"
         );
+        let fig = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.3}")
+            } else {
+                String::from("no feedback")
+            }
+        };
         for c in &self.channels {
             let _ = writeln!(
                 s,
-                "{:<w$}  {:>5}  {:>12.3}  {:>12.3}  {:>10}  {:>8}  {:>8}",
+                "{:<w$}  {:>5}  {:>12}  {:>12}  {:>10}  {:>8}  {:>8}",
                 c.name,
                 c.unit,
-                c.tracking_rms,
-                c.tracking_max,
+                fig(c.tracking_rms),
+                fig(c.tracking_max),
                 c.limit_hits,
                 c.velocity_limited,
                 c.acceleration_limited
