@@ -125,7 +125,11 @@ pub fn run(args: Args) -> CliResult {
         let path = dir.join("report.json");
         std::fs::write(&path, report.to_json())
             .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
-        println!("report: {}", path.display());
+        write_plots(&report, dir)?;
+        println!(
+            "report: {} (and a plot per channel and bus)",
+            path.display()
+        );
     }
     if let Some(b) = report.buses.iter().find(|b| b.ended.starts_with("gave up")) {
         return Err(Failure(format!(
@@ -181,4 +185,71 @@ fn go<C: Clock>(
         },
     )?;
     Ok(report)
+}
+
+/// Per channel, commanded and achieved position against the limits; per
+/// bus, the histogram of tick lateness.
+fn write_plots(report: &RunReport, dir: &Path) -> Result<(), Failure> {
+    use crate::render::plot::{
+        PlotOptions, SERIES_COLOURS, Series, histogram_png, time_series_png,
+    };
+    let save = |name: String, png: Result<Vec<u8>, crate::render::RenderError>| {
+        let path = dir.join(name);
+        let bytes = png.map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+        std::fs::write(&path, bytes).map_err(|e| Failure(format!("{}: {e}", path.display())))
+    };
+    for c in &report.channels {
+        let s = &c.series;
+        let t = |i: usize| s.t0 + i as f64 * s.dt;
+        let cmd: Vec<(f64, f64)> = s
+            .commanded
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| (t(i), f64::from(v)))
+            .collect();
+        let got: Vec<(f64, f64)> = s
+            .achieved
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| (t(i), f64::from(v)))
+            .collect();
+        let end = t(s.commanded.len().max(1));
+        let lo = [(0.0, c.min), (end, c.min)];
+        let hi = [(0.0, c.max), (end, c.max)];
+        let series = [
+            Series::line("commanded", &cmd, SERIES_COLOURS[0]),
+            Series::line("achieved", &got, SERIES_COLOURS[1]),
+            Series::dashed("min", &lo, SERIES_COLOURS[6]),
+            Series::dashed("max", &hi, SERIES_COLOURS[6]),
+        ];
+        let margin = 0.05 * (c.max - c.min).max(1e-9);
+        let opts = PlotOptions::default().labels("time (s)", &c.unit);
+        save(
+            format!("channel-{}.png", c.name),
+            time_series_png(
+                &c.name,
+                &series,
+                Some((c.min - margin, c.max + margin)),
+                &opts,
+            ),
+        )?;
+    }
+    for b in &report.buses {
+        let samples: Vec<f64> = b
+            .lateness_histogram
+            .iter()
+            .flat_map(|&(us, n)| std::iter::repeat_n(f64::from(us), n as usize))
+            .collect();
+        let opts = PlotOptions::default().labels("lateness (µs)", "ticks");
+        save(
+            format!("lateness-{}.png", b.name),
+            histogram_png(
+                &format!("tick lateness, bus {}", b.name),
+                &samples,
+                40,
+                &opts,
+            ),
+        )?;
+    }
+    Ok(())
 }
