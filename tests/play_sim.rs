@@ -225,23 +225,31 @@ fn play_runs_on_the_real_clock() {
 }
 
 #[test]
-fn an_rmd_rig_says_what_is_missing() {
-    let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
-        .args([
-            "play",
-            FAP,
-            "--rig",
-            "config/rigs/rmd-neck.toml",
-            "--bus",
-            "sim",
-            "--sim-clock",
-        ])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("lands with issue 5"), "{stderr}");
-    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+fn the_rmd_neck_plays_a_bap_file_through_the_emulated_slcan_adapter() {
+    let rig = Rig::load("config/rigs/rmd-neck.toml".as_ref()).unwrap();
+    let bap = animatron::mpeg4::file::read_bap("tests/data/play-nod.bap".as_ref()).unwrap();
+    let (report, captures) = play(&rig, &Timeline::from_bap(bap.sequence));
+    let b = &report.buses[0];
+    assert_eq!(
+        (b.ended.as_str(), b.read_errors, b.write_errors),
+        ("end of input", 0, 0)
+    );
+    let pan = &report.channels[0];
+    // The file turns the head 20° (34907 × 1e-5 rad); per_deg = 1.
+    let top = pan
+        .series
+        .commanded
+        .iter()
+        .cloned()
+        .fold(f32::MIN, f32::max);
+    assert!((top - 20.0).abs() < 0.05, "{top}");
+    assert!(f64::from(*pan.series.commanded.last().unwrap()).abs() < 0.01);
+    // The 0xA4 replies report whole degrees: tracking is within half a degree
+    // plus what the motor lags.
+    assert!(pan.tracking_max < 1.0, "{}", pan.tracking_max);
+    // The SLCAN traffic: open at 1 Mbit/s (S8), then `t141...` frames.
+    let text = String::from_utf8(captures[0].clone()).unwrap();
+    assert!(text.contains(" > 53380D"), "S8\\r missing");
 }
 
 #[test]

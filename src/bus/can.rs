@@ -130,6 +130,9 @@ impl<P: Read + Write + Send> Slcan<P> {
         loop {
             match self.read_line(deadline)? {
                 Some(LineEnd::Ok) => return Ok(()),
+                // Closing a channel that is not open is refused with BEL by
+                // Lawicel adapters; that is the state we wanted.
+                Some(LineEnd::Bell) if what == "C" => return Ok(()),
                 Some(LineEnd::Bell) => {
                     return Err(io::Error::other(format!(
                         "SLCAN adapter refused `{what}` (BEL)"

@@ -13,9 +13,10 @@
 //!   decodes with its own code, so the two check each other.
 //! - [`memory`]: a test double that remembers what it was sent.
 //! - [`sim`]: attaches a rig's buses to animatron-sim's emulators in process.
-//! - [`maestro_bus`]: issue 5's [`maestro`] backend behind [`Bus`].
-//! - [`dynamixel`] (on `dynamixel2`), [`rmd`] over [`can`] or [`slcan`]: the
-//!   hardware backends of issue 5, not yet behind [`Bus`].
+//! - [`maestro_bus`], [`rmd_bus`]: issue 5's [`maestro`] and [`rmd`] backends
+//!   behind [`Bus`].
+//! - [`dynamixel`] (on `dynamixel2`): issue 5's hardware Dynamixel backend,
+//!   not yet behind [`Bus`].
 
 pub mod can;
 pub mod capture;
@@ -26,6 +27,7 @@ pub mod memory;
 pub mod ports;
 pub mod protocol2;
 pub mod rmd;
+pub mod rmd_bus;
 pub mod sim;
 pub mod slcan;
 

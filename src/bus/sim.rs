@@ -6,12 +6,16 @@
 
 use std::io::Write;
 
+use animatron_sim::can::{CanBus, RmdMotor, Slcan as SlcanEmu};
 use animatron_sim::maestro::{Maestro as MaestroEmu, MaestroModel};
 use animatron_sim::{ByteLink, Clock, DxlBus, Model, Recorder};
 
+use super::can::Slcan;
 use super::maestro::{Board, Framing, Maestro};
 use super::maestro_bus::MaestroBus;
 use super::protocol2::DxlBackend;
+use super::rmd::Rmd;
+use super::rmd_bus::RmdBus;
 use super::{Bus, BusError};
 use crate::rig::{BusKind, Rig};
 
@@ -101,9 +105,7 @@ pub fn maestro<C: Clock>(
     )))
 }
 
-/// The emulator-backed [`Bus`] for any bus of `rig` the simulator has an
-/// emulator for (Dynamixel, Maestro). RMD emulation over CAN is not wired
-/// into `play` yet.
+/// The emulator-backed [`Bus`] for any bus of `rig`.
 pub fn any<C: Clock>(
     rig: &Rig,
     bus: usize,
@@ -113,8 +115,55 @@ pub fn any<C: Clock>(
     match rig.buses[bus].kind {
         BusKind::Dynamixel => Ok(Box::new(dynamixel(rig, bus, clock, record)?)),
         BusKind::Maestro => Ok(Box::new(maestro(rig, bus, clock, record)?)),
-        BusKind::RmdSocketcan | BusKind::RmdSlcan => Err(BusError::Unsupported(
-            "`play --bus sim` has no RMD emulator wired in yet (issue 5); Dynamixel and Maestro rigs run",
-        )),
+        BusKind::RmdSocketcan | BusKind::RmdSlcan => Ok(Box::new(rmd(rig, bus, clock, record)?)),
     }
+}
+
+/// The link a simulated SLCAN adapter with RMD motors behind it runs over.
+pub type SimSlcanLink<C> = ByteLink<Recorder<SlcanEmu>, C>;
+
+/// Serial rate of the emulated adapter standing in for a SocketCAN
+/// interface: a USB CDC adapter ignores the baud, so it must not be the
+/// bottleneck the rig's CAN bitrate is not.
+pub const SOCKETCAN_STAND_IN_BAUD: u32 = 4_000_000;
+
+/// RMD motors at rest on an emulated CAN bus behind an emulated SLCAN
+/// adapter, driven by issue 5's SLCAN transport and RMD backend. An
+/// `rmd-socketcan` bus runs the same RMD frames through the adapter too:
+/// this kernel has no AF_CAN, and an in-process socket would need a
+/// serving thread that the simulated clock cannot drive.
+pub fn rmd<C: Clock>(
+    rig: &Rig,
+    bus: usize,
+    clock: C,
+    record: Option<Box<dyn Write + Send>>,
+) -> Result<RmdBus<Slcan<SimSlcanLink<C>>>, BusError> {
+    let b = &rig.buses[bus];
+    if !b.kind.is_can() {
+        return Err(BusError::Unsupported("not an RMD bus"));
+    }
+    let mut can = CanBus::new(b.bitrate);
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        can.add(Box::new(RmdMotor::new(
+            c.id as u8,
+            rest_position(rig, i).round() as i64,
+        )));
+    }
+    let serial = if b.kind == BusKind::RmdSlcan {
+        b.baud
+    } else {
+        SOCKETCAN_STAND_IN_BAUD
+    };
+    let mut rec = Recorder::new(SlcanEmu::new(can, serial));
+    if let Some(sink) = record {
+        rec = rec.with_sink(sink);
+    }
+    let port = Slcan::start(ByteLink::new(rec, clock), b.bitrate)?;
+    let watchdog = rig
+        .safety
+        .watchdog
+        .as_millis()
+        .clamp(1, u128::from(u32::MAX)) as u32;
+    Ok(RmdBus::new(Rmd::new(port, b.bitrate), watchdog))
 }

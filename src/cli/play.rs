@@ -83,12 +83,6 @@ pub fn run(args: Args) -> CliResult {
             ));
         }
     }
-    if let Some(b) = rig.buses.iter().find(|b| b.kind.is_can()) {
-        return Err(Failure(format!(
-            "bus `{}` is an {} bus: `play --bus sim` emulates Dynamixel and Maestro buses so far; RMD emulation in `play` lands with issue 5",
-            b.name, b.kind
-        )));
-    }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {
