@@ -260,3 +260,46 @@ fn a_device_without_feedback_ramps_from_its_home() {
         lp.targets()[0]
     );
 }
+
+struct Dead;
+
+impl animatron::bus::Bus for Dead {
+    fn start(
+        &mut self,
+        _: &[animatron::bus::BusChannel],
+        _: &mut [f64],
+    ) -> Result<(), animatron::bus::BusError> {
+        Err(animatron::bus::BusError::Timeout { id: 13 })
+    }
+    fn write(&mut self, _: &[f64]) -> Result<(), animatron::bus::BusError> {
+        Ok(())
+    }
+    fn read(&mut self, _: &mut [f64]) -> Result<bool, animatron::bus::BusError> {
+        Ok(false)
+    }
+    fn torque(&mut self, _: bool) -> Result<(), animatron::bus::BusError> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_bus_that_cannot_start_fails_the_run_and_names_itself() {
+    let rig = Rig::load("config/rigs/reference-head.toml".as_ref()).unwrap();
+    let sampler = Arc::new(Sampler::new(&Timeline::default(), &rig.params));
+    let backends: Vec<Box<dyn animatron::bus::Bus>> =
+        vec![Box::new(Dead), Box::new(MemoryBus::new(vec![2048.0; 3]))];
+    let err = animatron::control::run(
+        &rig,
+        Input::Timeline(sampler),
+        backends,
+        vec![SimClock::new(), SimClock::new()],
+        RunControl::new(),
+        &RunOptions::default(),
+        |_| {},
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "bus `face`: could not start: device 13 did not answer in time"
+    );
+}

@@ -577,7 +577,10 @@ where
         "real"
     };
     let mut handles = Vec::new();
+    // A bus that cannot start stops the others (they ease to neutral).
+    let failed = Arc::new(std::sync::atomic::AtomicBool::new(false));
     for (i, (backend, clock)) in backends.into_iter().zip(clocks).enumerate() {
+        let failed = failed.clone();
         let mut lp = BusLoop::new(
             rig,
             i,
@@ -600,9 +603,12 @@ where
                     };
                     lp.set_scheduling(s);
                 }
-                lp.start().map_err(|source| RunError::Start {
-                    bus: rig.buses[i].name.clone(),
-                    source,
+                lp.start().map_err(|source| {
+                    failed.store(true, Ordering::SeqCst);
+                    RunError::Start {
+                        bus: rig.buses[i].name.clone(),
+                        source,
+                    }
                 })?;
                 while lp.tick() == Step::Continue {}
                 Ok(lp.finish(&rig))
@@ -612,6 +618,9 @@ where
     }
     while handles.iter().any(|(_, h)| !h.is_finished()) {
         watch(&control);
+        if failed.load(Ordering::SeqCst) {
+            control.stop();
+        }
         std::thread::sleep(Duration::from_millis(10));
     }
     let mut buses = Vec::new();
