@@ -15,12 +15,13 @@
 //! - [`sim`]: attaches a rig's buses to animatron-sim's emulators in process.
 //! - [`maestro_bus`], [`rmd_bus`]: issue 5's [`maestro`] and [`rmd`] backends
 //!   behind [`Bus`].
-//! - [`dynamixel`] (on `dynamixel2`): issue 5's hardware Dynamixel backend,
-//!   not yet behind [`Bus`].
+//! - [`hardware`]: opens a rig's buses on real ports with issue 5's backends
+//!   ([`dynamixel`] on `dynamixel2`, [`maestro`], [`rmd`] over [`can`]).
 
 pub mod can;
 pub mod capture;
 pub mod dynamixel;
+pub mod hardware;
 pub mod maestro;
 pub mod maestro_bus;
 pub mod memory;

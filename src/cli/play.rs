@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::{CliResult, Failure};
-use crate::bus::{Bus, sim};
+use crate::bus::{Bus, hardware, sim};
 use crate::control::clock::{self, Clock, SimClock};
 use crate::control::{Input, RunControl, RunOptions, RunReport, Sampler, Timeline, rt, signal};
 use crate::mpeg4::file::{self, Kind};
@@ -69,19 +69,19 @@ pub fn record_path(base: &Path, rig: &Rig, bus: usize) -> PathBuf {
 pub fn run(args: Args) -> CliResult {
     let rig = Rig::load(&args.rig).map_err(|e| Failure(e.to_string()))?;
     let timeline = read_input(&args.input)?;
-    match args.bus.as_deref() {
-        Some("sim") => {}
+    let hardware = match args.bus.as_deref() {
+        Some("sim") => false,
         Some(other) => {
             return Err(Failure(format!(
                 "unknown --bus `{other}`; the only replacement bus is `sim`"
             )));
         }
-        None => {
-            return Err(Failure(
-                "playing on hardware needs the serial and CAN backends, which land with issue 5; use --bus sim to run on the simulator"
-                    .into(),
-            ));
-        }
+        None => true,
+    };
+    if hardware && args.sim_clock {
+        return Err(Failure(
+            "--sim-clock needs --bus sim: real hardware runs on the real clock".into(),
+        ));
     }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
@@ -99,14 +99,14 @@ pub fn run(args: Args) -> CliResult {
     };
     let report = if args.sim_clock {
         let clocks: Vec<SimClock> = rig.buses.iter().map(|_| SimClock::new()).collect();
-        go(&rig, &args, sampler, clocks, &options)?
+        go(&rig, &args, sampler, clocks, &options, false)?
     } else {
         if let Err(w) = rt::lock_memory() {
             eprintln!("animatron: warning: {w}");
         }
         let c = clock::monotonic();
         let clocks = rig.buses.iter().map(|_| c.clone()).collect();
-        go(&rig, &args, sampler, clocks, &options)?
+        go(&rig, &args, sampler, clocks, &options, hardware)?
     };
     for b in &report.buses {
         if b.scheduling.contains("refused") {
@@ -144,9 +144,24 @@ fn go<C: Clock>(
     sampler: Arc<Sampler>,
     clocks: Vec<C>,
     options: &RunOptions,
+    hardware: bool,
 ) -> Result<RunReport, Failure> {
     let mut backends: Vec<Box<dyn Bus>> = Vec::new();
     for (i, clock) in clocks.iter().enumerate() {
+        if hardware {
+            if args.record.is_some() && i == 0 {
+                eprintln!(
+                    "animatron: warning: --record captures the simulator's wire; on hardware it records nothing yet"
+                );
+            }
+            let b = &rig.buses[i];
+            let at = b.port.as_deref().or(b.interface.as_deref()).unwrap_or("?");
+            backends.push(
+                hardware::open(rig, i)
+                    .map_err(|e| Failure(format!("bus `{}` on {at}: {e}", b.name)))?,
+            );
+            continue;
+        }
         let sink: Option<Box<dyn Write + Send>> = match &args.record {
             Some(base) => {
                 let path = record_path(base, rig, i);

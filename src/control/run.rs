@@ -454,7 +454,16 @@ impl<B: Bus, C: Clock> BusLoop<B, C> {
                 }
                 self.stop_s = Some(t - since);
                 if self.after_stop == AfterStop::TorqueOff {
-                    let _ = self.backend.torque(false);
+                    // Once more if the first try fails: this is the last
+                    // thing the run says to the servos.
+                    if let Err(e) = self
+                        .backend
+                        .torque(false)
+                        .or_else(|_| self.backend.torque(false))
+                    {
+                        self.ended = "stopped, but torque off failed";
+                        self.note_error(e);
+                    }
                 }
                 self.phase = Phase::Done;
                 return Step::Done;
