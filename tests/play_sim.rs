@@ -284,3 +284,51 @@ fn the_maestro_face_plays_on_the_emulated_board_and_ends_at_neutral() {
         );
     }
 }
+
+#[test]
+fn ctrl_c_eases_to_neutral_and_a_second_cuts_torque() {
+    use std::time::Duration;
+    // A long input on the real clock: the test stops it with signals.
+    let dir = std::env::temp_dir().join(format!("animatron-sig-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut seq = FapSequence::new("long", 25.0);
+    for k in 0..1500u32 {
+        let mut f = FapFrame::new(k);
+        f.set(49, 52360);
+        seq.frames.push(f);
+    }
+    let fap = dir.join("long.fap");
+    std::fs::write(&fap, animatron::mpeg4::file::fap_to_string(&seq)).unwrap();
+    for signals in [1, 2] {
+        let child = Command::new(env!("CARGO_BIN_EXE_animatron"))
+            .arg("play")
+            .arg(&fap)
+            .args(["--rig", RIG, "--bus", "sim"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(700));
+        for _ in 0..signals {
+            // SAFETY: sending a signal to our own child process.
+            unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let out = child.wait_with_output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if signals == 1 {
+            assert!(
+                stdout.contains("ended: stopped by request (stop took"),
+                "{stdout}"
+            );
+        } else {
+            assert!(stdout.contains("ended: aborted: torque cut"), "{stdout}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -31,6 +31,19 @@ pub fn rest_position(rig: &Rig, channel: usize) -> f64 {
     c.neutral + 0.3 * (c.min - c.neutral)
 }
 
+/// The emulated servos of Dynamixel bus `bus` of `rig`, each at rest at
+/// [`rest_position`].
+pub fn emulated_dxl(rig: &Rig, bus: usize) -> DxlBus {
+    let b = &rig.buses[bus];
+    let mut emu = DxlBus::new(b.baud);
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        let model = Model::from_name(c.model.name).unwrap_or(Model::Xl330M288);
+        emu.add(model, c.id as u8, rest_position(rig, i).round() as i32);
+    }
+    emu
+}
+
 /// An emulated Dynamixel bus for bus `bus` of `rig`, each channel's servo
 /// resting at [`rest_position`]. `record` receives the traffic as an
 /// animatron-sim capture.
@@ -44,13 +57,7 @@ pub fn dynamixel<C: Clock>(
     if b.kind != BusKind::Dynamixel {
         return Err(BusError::Unsupported("not a Dynamixel bus"));
     }
-    let mut emu = DxlBus::new(b.baud);
-    for &i in &b.channels {
-        let c = &rig.channels[i];
-        let model = Model::from_name(c.model.name).unwrap_or(Model::Xl330M288);
-        emu.add(model, c.id as u8, rest_position(rig, i).round() as i32);
-    }
-    let mut rec = Recorder::new(emu);
+    let mut rec = Recorder::new(emulated_dxl(rig, bus));
     if let Some(sink) = record {
         rec = rec.with_sink(sink);
     }
@@ -113,6 +120,14 @@ pub fn any<C: Clock>(
     record: Option<Box<dyn Write + Send>>,
 ) -> Result<Box<dyn Bus>, BusError> {
     match rig.buses[bus].kind {
+        // Without a capture, no Recorder: it keeps every record in memory,
+        // which a long show cannot afford.
+        BusKind::Dynamixel if record.is_none() => {
+            let b = &rig.buses[bus];
+            let mut backend = DxlBackend::new(ByteLink::new(emulated_dxl(rig, bus), clock));
+            backend.return_delay_us = b.return_delay_us;
+            Ok(Box::new(backend))
+        }
         BusKind::Dynamixel => Ok(Box::new(dynamixel(rig, bus, clock, record)?)),
         BusKind::Maestro => Ok(Box::new(maestro(rig, bus, clock, record)?)),
         BusKind::RmdSocketcan | BusKind::RmdSlcan => Ok(Box::new(rmd(rig, bus, clock, record)?)),

@@ -129,6 +129,9 @@ struct ChannelRt {
     series: Series,
 }
 
+/// How much of a run the report's per-tick series keep, seconds.
+pub const SERIES_SECONDS: f64 = 300.0;
+
 /// Consecutive failed ticks after which the bus is given up (a second of
 /// silence at 100 Hz): transient errors are retried by the next tick.
 pub const MAX_CONSECUTIVE_ERRORS: u32 = 100;
@@ -198,8 +201,10 @@ impl<B: Bus, C: Clock> BusLoop<B, C> {
         };
         let end_time = options.duration.map_or(input_len, |d| d.min(input_len));
         let stop_timeout = rig.safety.stop_timeout.as_secs_f64();
+        // The series cover the first SERIES_SECONDS of a run: enough for
+        // any plot a person reads, and it keeps a long show's memory flat.
         let series_cap = if options.series && end_time.is_finite() {
-            ((end_time + stop_timeout) * b.rate_hz).ceil() as usize + 8
+            (((end_time + stop_timeout).min(SERIES_SECONDS)) * b.rate_hz).ceil() as usize + 8
         } else {
             0
         };
