@@ -131,9 +131,19 @@ impl Encoder {
         }
     }
 
+    #[inline]
     pub fn push_u32(&mut self, v: u32) {
-        for b in v.to_le_bytes() {
-            self.push(b);
+        let b = v.to_le_bytes();
+        // Without an FD among them, four bytes cannot complete FF FF FD:
+        // copy them at once (every goal position of a tick goes this way).
+        if !b.contains(&0xFD) && self.len + 4 + 3 <= self.buf.len() {
+            self.buf[self.len..self.len + 4].copy_from_slice(&b);
+            self.len += 4;
+            self.run = [b[2], b[3]];
+            return;
+        }
+        for x in b {
+            self.push(x);
         }
     }
 
@@ -583,6 +593,17 @@ mod tests {
         assert_eq!(&p[8..13], &[0xFF, 0xFF, 0xFD, 0xFD, 0x01]);
         // LEN counts the stuffed bytes: inst 1 + 5 + CRC 2.
         assert_eq!(u16::from_le_bytes([p[5], p[6]]), 8);
+    }
+
+    #[test]
+    fn stuffing_spans_values() {
+        // FF FF from one value and FD from the next still get stuffed.
+        let mut e = Encoder::new(64);
+        e.begin(1, inst::WRITE);
+        e.push_u32(0xFFFF_0000);
+        e.push_u32(0x0000_00FD);
+        let p = e.finish().to_vec();
+        assert_eq!(&p[8..17], &[0, 0, 0xFF, 0xFF, 0xFD, 0xFD, 0, 0, 0]);
     }
 
     #[test]
