@@ -36,10 +36,7 @@ fn play(rig: &Rig, timeline: &Timeline) -> (RunReport, Vec<Vec<u8>>) {
     let backends: Vec<Box<dyn Bus>> = clocks
         .iter()
         .enumerate()
-        .map(|(i, c)| {
-            Box::new(sim::dynamixel(rig, i, c.clone(), Some(Box::new(sinks[i].clone()))).unwrap())
-                as Box<dyn Bus>
-        })
+        .map(|(i, c)| sim::any(rig, i, c.clone(), Some(Box::new(sinks[i].clone()))).unwrap())
         .collect();
     let sampler = Arc::new(Sampler::new(timeline, &rig.params));
     let report = run(
@@ -263,18 +260,110 @@ fn maestro_and_rmd_rigs_play_on_their_emulators_through_the_real_backends() {
 }
 
 #[test]
-fn the_simulated_clock_is_for_dynamixel_rigs_only_and_says_so() {
-    for rig in ["config/rigs/maestro-face.toml", "config/rigs/rmd-neck.toml"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
-            .args(["play", FAP, "--rig", rig, "--bus", "sim", "--sim-clock"])
-            .output()
-            .unwrap();
-        assert_eq!(out.status.code(), Some(1));
-        let stderr = String::from_utf8_lossy(&out.stderr);
+fn the_rmd_neck_plays_a_bap_file_through_the_emulated_slcan_adapter() {
+    let rig = Rig::load("config/rigs/rmd-neck.toml".as_ref()).unwrap();
+    let bap = animatron::mpeg4::file::read_bap("tests/data/play-nod.bap".as_ref()).unwrap();
+    let (report, captures) = play(&rig, &Timeline::from_bap(bap.sequence));
+    let b = &report.buses[0];
+    assert_eq!(
+        (b.ended.as_str(), b.read_errors, b.write_errors),
+        ("end of input", 0, 0)
+    );
+    let pan = &report.channels[0];
+    // The file turns the head 20° (34907 × 1e-5 rad); per_deg = 1.
+    let top = pan
+        .series
+        .commanded
+        .iter()
+        .cloned()
+        .fold(f32::MIN, f32::max);
+    assert!((top - 20.0).abs() < 0.05, "{top}");
+    assert!(f64::from(*pan.series.commanded.last().unwrap()).abs() < 0.01);
+    // The 0xA4 replies report whole degrees: tracking is within half a degree
+    // plus what the motor lags.
+    assert!(pan.tracking_max < 1.0, "{}", pan.tracking_max);
+    // The SLCAN traffic: open at 1 Mbit/s (S8), then `t141...` frames.
+    let text = String::from_utf8(captures[0].clone()).unwrap();
+    assert!(text.contains(" > 53380D"), "S8\\r missing");
+}
+
+#[test]
+fn the_maestro_face_plays_on_the_emulated_board_and_ends_at_neutral() {
+    let rig = Rig::load("config/rigs/maestro-face.toml".as_ref()).unwrap();
+    let (report, captures) = play(&rig, &smile());
+    assert_eq!(report.buses[0].ended, "end of input");
+    // Hobby servos report nothing: no tracking figure, no invented one.
+    assert!(report.channels.iter().all(|c| c.tracking_rms.is_nan()));
+    // The last bytes sent are one Set Multiple Targets (Pololu protocol,
+    // device 12: AA 0C 1F, 12 targets from channel 0) holding every
+    // channel at its neutral pulse (after_stop = "hold").
+    let text = String::from_utf8(captures[0].clone()).unwrap();
+    let last = text.lines().rev().find(|l| l.contains(" > ")).unwrap();
+    let hex: String = last
+        .split(" > ")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    let bytes: Vec<u8> = (0..hex.len() / 2)
+        .map(|i| u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap())
+        .collect();
+    assert_eq!(&bytes[..5], &[0xAA, 0x0C, 0x1F, 12, 0]);
+    for (i, c) in rig.channels.iter().enumerate() {
+        let t = u16::from(bytes[5 + 2 * i]) | u16::from(bytes[6 + 2 * i]) << 7;
         assert!(
-            stderr.contains("drop --sim-clock to run it on the emulator in real time"),
-            "{stderr}"
+            (f64::from(t) - c.neutral).abs() <= 1.0,
+            "{}: {t} vs {}",
+            c.name,
+            c.neutral
         );
-        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     }
+}
+
+#[test]
+fn ctrl_c_eases_to_neutral_and_a_second_cuts_torque() {
+    use std::time::Duration;
+    // A long input on the real clock: the test stops it with signals.
+    let dir = std::env::temp_dir().join(format!("animatron-sig-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut seq = FapSequence::new("long", 25.0);
+    for k in 0..1500u32 {
+        let mut f = FapFrame::new(k);
+        f.set(49, 52360);
+        seq.frames.push(f);
+    }
+    let fap = dir.join("long.fap");
+    std::fs::write(&fap, animatron::mpeg4::file::fap_to_string(&seq)).unwrap();
+    for signals in [1, 2] {
+        let child = Command::new(env!("CARGO_BIN_EXE_animatron"))
+            .arg("play")
+            .arg(&fap)
+            .args(["--rig", RIG, "--bus", "sim"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(700));
+        for _ in 0..signals {
+            // SAFETY: sending a signal to our own child process.
+            unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let out = child.wait_with_output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if signals == 1 {
+            assert!(
+                stdout.contains("ended: stopped by request (stop took"),
+                "{stdout}"
+            );
+        } else {
+            assert!(stdout.contains("ended: aborted: torque cut"), "{stdout}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -65,6 +65,14 @@ pub fn board_for(rig: &Rig, bus: &BusConfig) -> Board {
     }
 }
 
+/// The RMD communication-loss timeout: the rig's input watchdog.
+fn watchdog_ms(rig: &Rig) -> u32 {
+    rig.safety
+        .watchdog
+        .as_millis()
+        .clamp(1, u128::from(u32::MAX)) as u32
+}
+
 /// The factory device number; a different one means several boards share a
 /// line, which needs the Pololu protocol.
 const DEFAULT_DEVICE: u8 = 12;
@@ -197,8 +205,10 @@ pub fn attach(
                     }
                 };
                 let port = Slcan::open(&path, bus.bitrate).map_err(|e| err(bus, e))?;
-                a.backends
-                    .push(Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))));
+                a.backends.push(Box::new(RmdBus::new(
+                    Rmd::new(port, bus.bitrate),
+                    watchdog_ms(rig),
+                )));
                 a.described.push(format!(
                     "bus `{}`: RMD over SLCAN on {path} at {} bit/s",
                     bus.name, bus.bitrate
@@ -212,8 +222,10 @@ pub fn attach(
                     .unwrap_or_else(|| "can0".into());
                 let port =
                     SocketCan::open(&iface).map_err(|e| err(bus, format!("{iface}: {e}")))?;
-                a.backends
-                    .push(Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))));
+                a.backends.push(Box::new(RmdBus::new(
+                    Rmd::new(port, bus.bitrate),
+                    watchdog_ms(rig),
+                )));
                 a.described.push(format!(
                     "bus `{}`: RMD on SocketCAN {iface} at {} bit/s",
                     bus.name, bus.bitrate
@@ -224,8 +236,10 @@ pub fn attach(
                 let (server, fd) = CanSocketServer::start(can).map_err(|e| err(bus, e))?;
                 a._keep.push(Box::new(server));
                 let port = SocketCan::from_fd(fd);
-                a.backends
-                    .push(Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))));
+                a.backends.push(Box::new(RmdBus::new(
+                    Rmd::new(port, bus.bitrate),
+                    watchdog_ms(rig),
+                )));
                 a.described.push(format!(
                     "bus `{}`: RMD on a SocketCAN socket pair (emulated, {} bit/s)",
                     bus.name, bus.bitrate
@@ -239,24 +253,47 @@ pub fn attach(
 /// The real backend of a serial bus (Dynamixel, Maestro, SLCAN) on the port
 /// at `path`, and a line saying so. Used for hardware, for emulators on a
 /// pty, and for replaying a capture.
-pub fn open_serial(rig: &Rig, bus: &BusConfig, path: &str) -> Result<(Box<dyn Bus>, String), BusError> {
+pub fn open_serial(
+    rig: &Rig,
+    bus: &BusConfig,
+    path: &str,
+) -> Result<(Box<dyn Bus>, String), BusError> {
     let n = bus.channels.len();
     Ok(match bus.kind {
         BusKind::Dynamixel => {
-            let timing = Timing { return_delay: (bus.return_delay_us / 2).min(254) as u8, ..Timing::default() };
-            let dxl = Dynamixel::open(Path::new(path), bus.baud, n, timing).map_err(|e| err(bus, e))?;
-            (Box::new(DynamixelBus::new(dxl)), format!("bus `{}`: Dynamixel on {path} at {} baud", bus.name, bus.baud))
+            let timing = Timing {
+                return_delay: (bus.return_delay_us / 2).min(254) as u8,
+                ..Timing::default()
+            };
+            let dxl =
+                Dynamixel::open(Path::new(path), bus.baud, n, timing).map_err(|e| err(bus, e))?;
+            (
+                Box::new(DynamixelBus::new(dxl)),
+                format!(
+                    "bus `{}`: Dynamixel on {path} at {} baud",
+                    bus.name, bus.baud
+                ),
+            )
         }
         BusKind::Maestro => {
             let board = board_for(rig, bus);
             let m = Maestro::open(path, bus.baud, board, framing(bus)).map_err(|e| err(bus, e))?;
-            (Box::new(MaestroBus::new(m)), format!("bus `{}`: Maestro ({board:?}) on {path} at {} baud", bus.name, bus.baud))
+            (
+                Box::new(MaestroBus::new(m)),
+                format!(
+                    "bus `{}`: Maestro ({board:?}) on {path} at {} baud",
+                    bus.name, bus.baud
+                ),
+            )
         }
         BusKind::RmdSlcan => {
             let port = Slcan::open(path, bus.bitrate).map_err(|e| err(bus, e))?;
             (
-                Box::new(RmdBus::new(Rmd::new(port, bus.bitrate))),
-                format!("bus `{}`: RMD over SLCAN on {path} at {} bit/s", bus.name, bus.bitrate),
+                Box::new(RmdBus::new(Rmd::new(port, bus.bitrate), watchdog_ms(rig))),
+                format!(
+                    "bus `{}`: RMD over SLCAN on {path} at {} bit/s",
+                    bus.name, bus.bitrate
+                ),
             )
         }
         BusKind::RmdSocketcan => return Err(err(bus, "an rmd-socketcan bus has no serial port")),

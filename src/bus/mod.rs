@@ -13,8 +13,11 @@
 //!   decodes with its own code, so the two check each other.
 //! - [`memory`]: a test double that remembers what it was sent.
 //! - [`sim`]: attaches a rig's buses to animatron-sim's emulators in process.
-//! - [`dynamixel`] (on `dynamixel2`), [`maestro`], [`rmd`] over [`can`] or
-//!   [`slcan`]: the hardware backends of issue 5, not yet behind [`Bus`].
+//! - [`dynamixel`] (on `dynamixel2`), [`maestro`] (on `serialport`), [`rmd`]
+//!   over [`can`] (SocketCAN or [`slcan`]): the hardware backends, each behind
+//!   [`Bus`].
+//! - [`hw`]: attaches a rig's buses to those backends, on the rig's ports or
+//!   on emulators behind ptys and socket pairs (`--bus sim`).
 
 pub mod can;
 pub mod capture;

@@ -345,14 +345,22 @@ impl<P: super::can::CanPort> Rmd<P> {
 /// sends 0xA4 with the channel's speed cap; the replies are the feedback.
 pub struct RmdBus<P: super::can::CanPort> {
     pub rmd: Rmd<P>,
+    /// The motors stop by themselves when no command arrives for this long
+    /// (0xB3), so a crashed controller cannot leave a neck driving.
+    pub watchdog_ms: u32,
+    /// The speed cap sent with each 0xA4 is the host's limit times this, so
+    /// the motor never fights the host's ramp but still caps a runaway.
+    pub margin: f64,
     angles: Vec<i32>,
     faults: Vec<String>,
 }
 
 impl<P: super::can::CanPort> RmdBus<P> {
-    pub fn new(rmd: Rmd<P>) -> Self {
+    pub fn new(rmd: Rmd<P>, watchdog_ms: u32) -> Self {
         RmdBus {
             rmd,
+            watchdog_ms,
+            margin: 1.25,
             angles: Vec::new(),
             faults: Vec::new(),
         }
@@ -369,10 +377,11 @@ impl<P: super::can::CanPort> super::Bus for RmdBus<P> {
             .iter()
             .map(|c| MotorSetup {
                 id: c.id.clamp(1, 32) as u8,
-                // Native units are 0.01°: cdeg/s to dps, rounded down, at least 1.
-                max_dps: (c.max_velocity / 100.0).floor().clamp(1.0, u16::MAX as f64) as u16,
-                // Stop by itself after 10 missed ticks' worth of silence.
-                watchdog_ms: 200,
+                // Native units are 0.01°: cdeg/s to dps.
+                max_dps: (c.max_velocity / 100.0 * self.margin)
+                    .ceil()
+                    .clamp(1.0, u16::MAX as f64) as u16,
+                watchdog_ms: self.watchdog_ms,
             })
             .collect();
         let missing = self.rmd.start(&motors)?;

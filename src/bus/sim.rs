@@ -6,10 +6,15 @@
 
 use std::io::Write;
 
+use animatron_sim::can::{CanBus, RmdMotor, Slcan as SlcanEmu};
+use animatron_sim::maestro::{Maestro as MaestroEmu, MaestroModel};
 use animatron_sim::{ByteLink, Clock, DxlBus, Model, Recorder};
 
-use super::BusError;
+use super::can::Slcan;
+use super::maestro::{Board, Framing, Maestro, MaestroBus};
 use super::protocol2::DxlBackend;
+use super::rmd::{Rmd, RmdBus};
+use super::{Bus, BusError};
 use crate::rig::{BusKind, Rig};
 
 /// The link a simulated Dynamixel bus runs over.
@@ -24,6 +29,19 @@ pub fn rest_position(rig: &Rig, channel: usize) -> f64 {
     c.neutral + 0.3 * (c.min - c.neutral)
 }
 
+/// The emulated servos of Dynamixel bus `bus` of `rig`, each at rest at
+/// [`rest_position`].
+pub fn emulated_dxl(rig: &Rig, bus: usize) -> DxlBus {
+    let b = &rig.buses[bus];
+    let mut emu = DxlBus::new(b.baud);
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        let model = Model::from_name(c.model.name).unwrap_or(Model::Xl330M288);
+        emu.add(model, c.id as u8, rest_position(rig, i).round() as i32);
+    }
+    emu
+}
+
 /// An emulated Dynamixel bus for bus `bus` of `rig`, each channel's servo
 /// resting at [`rest_position`]. `record` receives the traffic as an
 /// animatron-sim capture.
@@ -35,17 +53,9 @@ pub fn dynamixel<C: Clock>(
 ) -> Result<DxlBackend<SimDxlLink<C>>, BusError> {
     let b = &rig.buses[bus];
     if b.kind != BusKind::Dynamixel {
-        return Err(BusError::Unsupported(
-            "the simulator emulates Dynamixel buses so far; Maestro and RMD emulation lands with issue 5",
-        ));
+        return Err(BusError::Unsupported("not a Dynamixel bus"));
     }
-    let mut emu = DxlBus::new(b.baud);
-    for &i in &b.channels {
-        let c = &rig.channels[i];
-        let model = Model::from_name(c.model.name).unwrap_or(Model::Xl330M288);
-        emu.add(model, c.id as u8, rest_position(rig, i).round() as i32);
-    }
-    let mut rec = Recorder::new(emu);
+    let mut rec = Recorder::new(emulated_dxl(rig, bus));
     if let Some(sink) = record {
         rec = rec.with_sink(sink);
     }
@@ -59,7 +69,12 @@ pub fn dynamixel<C: Clock>(
 pub struct Shared<D>(pub std::sync::Arc<std::sync::Mutex<D>>);
 
 impl<D: animatron_sim::Device> animatron_sim::Device for Shared<D> {
-    fn receive(&mut self, now: animatron_sim::clock::Nanos, bytes: &[u8], out: &mut Vec<animatron_sim::Reply>) {
+    fn receive(
+        &mut self,
+        now: animatron_sim::clock::Nanos,
+        bytes: &[u8],
+        out: &mut Vec<animatron_sim::Reply>,
+    ) {
         if let Ok(mut d) = self.0.lock() {
             d.receive(now, bytes, out);
         }
@@ -75,4 +90,121 @@ impl<D: animatron_sim::Device> animatron_sim::Device for Shared<D> {
     fn unplugged(&self, now: animatron_sim::clock::Nanos) -> bool {
         self.0.lock().is_ok_and(|d| d.unplugged(now))
     }
+}
+
+/// The link a simulated Maestro runs over.
+pub type SimMaestroLink<C> = ByteLink<Recorder<MaestroEmu>, C>;
+
+/// An emulated Mini Maestro (the smallest that has every channel of the
+/// bus) for bus `bus` of `rig`, each channel at its home, driven by issue
+/// 5's Maestro backend with the Pololu protocol and the rig's device number.
+pub fn maestro<C: Clock>(
+    rig: &Rig,
+    bus: usize,
+    clock: C,
+    record: Option<Box<dyn Write + Send>>,
+) -> Result<MaestroBus<SimMaestroLink<C>>, BusError> {
+    let b = &rig.buses[bus];
+    if b.kind != BusKind::Maestro {
+        return Err(BusError::Unsupported("not a Maestro bus"));
+    }
+    let top = b
+        .channels
+        .iter()
+        .map(|&i| rig.channels[i].id)
+        .max()
+        .unwrap_or(0);
+    let (model, board) = match top {
+        0..=11 => (MaestroModel::Mini12, Board::Mini12),
+        12..=17 => (MaestroModel::Mini18, Board::Mini18),
+        _ => (MaestroModel::Mini24, Board::Mini24),
+    };
+    let mut home = vec![0u16; model.channels()];
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        if let Some(h) = home.get_mut(c.id as usize) {
+            *h = c.home.round().clamp(0.0, 16383.0) as u16;
+        }
+    }
+    let mut rec = Recorder::new(MaestroEmu::new(model, b.baud, b.device, &home));
+    if let Some(sink) = record {
+        rec = rec.with_sink(sink);
+    }
+    let link = ByteLink::new(rec, clock);
+    Ok(MaestroBus::new(Maestro::new(
+        link,
+        board,
+        Framing::Pololu { device: b.device },
+    )))
+}
+
+/// The emulator-backed [`Bus`] for any bus of `rig`.
+pub fn any<C: Clock>(
+    rig: &Rig,
+    bus: usize,
+    clock: C,
+    record: Option<Box<dyn Write + Send>>,
+) -> Result<Box<dyn Bus>, BusError> {
+    match rig.buses[bus].kind {
+        // Without a capture, no Recorder: it keeps every record in memory,
+        // which a long show cannot afford.
+        BusKind::Dynamixel if record.is_none() => {
+            let b = &rig.buses[bus];
+            let mut backend = DxlBackend::new(ByteLink::new(emulated_dxl(rig, bus), clock));
+            backend.return_delay_us = b.return_delay_us;
+            Ok(Box::new(backend))
+        }
+        BusKind::Dynamixel => Ok(Box::new(dynamixel(rig, bus, clock, record)?)),
+        BusKind::Maestro => Ok(Box::new(maestro(rig, bus, clock, record)?)),
+        BusKind::RmdSocketcan | BusKind::RmdSlcan => Ok(Box::new(rmd(rig, bus, clock, record)?)),
+    }
+}
+
+/// The link a simulated SLCAN adapter with RMD motors behind it runs over.
+pub type SimSlcanLink<C> = ByteLink<Recorder<SlcanEmu>, C>;
+
+/// Serial rate of the emulated adapter standing in for a SocketCAN
+/// interface: a USB CDC adapter ignores the baud, so it must not be the
+/// bottleneck the rig's CAN bitrate is not.
+pub const SOCKETCAN_STAND_IN_BAUD: u32 = 4_000_000;
+
+/// RMD motors at rest on an emulated CAN bus behind an emulated SLCAN
+/// adapter, driven by issue 5's SLCAN transport and RMD backend. An
+/// `rmd-socketcan` bus runs the same RMD frames through the adapter too:
+/// this kernel has no AF_CAN, and an in-process socket would need a
+/// serving thread that the simulated clock cannot drive.
+pub fn rmd<C: Clock>(
+    rig: &Rig,
+    bus: usize,
+    clock: C,
+    record: Option<Box<dyn Write + Send>>,
+) -> Result<RmdBus<Slcan<SimSlcanLink<C>>>, BusError> {
+    let b = &rig.buses[bus];
+    if !b.kind.is_can() {
+        return Err(BusError::Unsupported("not an RMD bus"));
+    }
+    let mut can = CanBus::new(b.bitrate);
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        can.add(Box::new(RmdMotor::new(
+            c.id as u8,
+            rest_position(rig, i).round() as i64,
+        )));
+    }
+    let serial = if b.kind == BusKind::RmdSlcan {
+        b.baud
+    } else {
+        SOCKETCAN_STAND_IN_BAUD
+    };
+    let mut rec = Recorder::new(SlcanEmu::new(can, serial));
+    if let Some(sink) = record {
+        rec = rec.with_sink(sink);
+    }
+    let port = Slcan::start(ByteLink::new(rec, clock), b.bitrate)?;
+    let watchdog = rig
+        .safety
+        .watchdog
+        .as_millis()
+        .clamp(1, u128::from(u32::MAX)) as u32;
+    Ok(RmdBus::new(Rmd::new(port, b.bitrate), watchdog))
 }

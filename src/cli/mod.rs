@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bench;
 mod bench_bus;
 mod bench_synth;
 mod check;
@@ -18,6 +19,7 @@ mod pending;
 mod play;
 mod ports;
 mod render;
+mod replay;
 mod report_files;
 mod scan;
 mod synth;
@@ -175,6 +177,9 @@ pub enum Command {
         /// The rig file
         #[arg(long)]
         rig: PathBuf,
+        /// Play this input instead of the one the capture names
+        #[arg(long)]
+        input: Option<PathBuf>,
     },
     /// Fit ADSR phases to the measured curves of a .fap file
     Fit {
@@ -271,10 +276,14 @@ pub fn run(command: Command) -> CliResult {
             baud,
             rig: _,
         } => scan::run(&port, &protocol, baud.as_deref(), None),
-        Command::Replay { .. } => pending::not_landed("replay", 5),
+        Command::Replay {
+            capture,
+            rig,
+            input,
+        } => replay::run(&capture, &rig, input.as_deref()),
         Command::Fit { file } => fit::run(&file),
         Command::Bench { what } if what == "bus" => bench_bus::run(),
         Command::Bench { what } if what == "synth" => bench_synth::run(),
-        Command::Bench { .. } => pending::not_landed("bench", 4),
+        Command::Bench { what } => bench::run(&what),
     }
 }

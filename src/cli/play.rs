@@ -84,13 +84,10 @@ pub fn run(args: Args) -> CliResult {
         }
         None => Target::Hardware,
     };
-    if args.sim_clock
-        && let Some(b) = rig.buses.iter().find(|b| b.kind != BusKind::Dynamixel)
-    {
-        return Err(Failure(format!(
-            "bus `{}` is a {} bus: --sim-clock emulates Dynamixel buses in process only; drop --sim-clock to run it on the emulator in real time",
-            b.name, b.kind
-        )));
+    if args.record.is_some() && target == Target::Hardware {
+        eprintln!(
+            "animatron: warning: --record captures the emulator's wire; on hardware it records nothing yet"
+        );
     }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
@@ -201,8 +198,17 @@ fn go<C: Clock>(
                 // What `animatron replay` needs to rerun this session (serial
                 // captures only: a candump log stays as can-utils expects it).
                 if rig.buses[i].kind != BusKind::RmdSocketcan {
-                    writeln!(w, "{}", capture_note(&rig.buses[i].name, ports.is_none(), &args.input_name))
-                        .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+                    writeln!(
+                        w,
+                        "{}",
+                        capture_note(
+                            &rig.buses[i].name,
+                            ports.is_none(),
+                            args.duration,
+                            &args.input_name
+                        )
+                    )
+                    .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
                 }
                 Some(Box::new(w))
             }
@@ -216,7 +222,7 @@ fn go<C: Clock>(
         // The simulated clock: each bus's emulator in process, on that clock.
         None => {
             for (i, clock) in clocks.iter().enumerate() {
-                backends.push(Box::new(sim::dynamixel(rig, i, clock.clone(), sink(i)?)?));
+                backends.push(sim::any(rig, i, clock.clone(), sink(i)?)?);
             }
         }
         // The real clock: the real backends, on the rig's ports or on
@@ -234,25 +240,46 @@ fn go<C: Clock>(
             _attached = Some(a);
         }
     }
-    run_backends(rig, sampler, backends, clocks, options, args.progress.as_deref())
-}
-
-/// The first line of a capture `play` records: the bus, the clock, the input.
-pub fn capture_note(bus: &str, simulated: bool, input: &str) -> String {
-    format!(
-        "# animatron play: bus={bus} clock={} input={input}",
-        if simulated { "simulated" } else { "real" }
+    run_backends(
+        rig,
+        sampler,
+        backends,
+        clocks,
+        options,
+        args.progress.as_deref(),
     )
 }
 
-/// What [`capture_note`] wrote: (bus, simulated clock, input).
-pub fn parse_capture_note(text: &str) -> Option<(String, bool, String)> {
+/// The first line of a capture `play` records: the bus, the clock, how long
+/// it played and the input (last, as a path may hold spaces).
+pub fn capture_note(bus: &str, simulated: bool, duration: Option<f64>, input: &str) -> String {
+    format!(
+        "# animatron play: bus={bus} clock={} duration={} input={input}",
+        if simulated { "simulated" } else { "real" },
+        duration.map_or("all".to_string(), |d| d.to_string())
+    )
+}
+
+/// What [`capture_note`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaptureNote {
+    pub bus: String,
+    pub simulated: bool,
+    pub duration: Option<f64>,
+    pub input: String,
+}
+
+pub fn parse_capture_note(text: &str) -> Option<CaptureNote> {
     let line = text.lines().find(|l| l.starts_with("# animatron play: "))?;
     let rest = line.strip_prefix("# animatron play: ")?;
-    let bus = rest.strip_prefix("bus=")?.split(' ').next()?.to_string();
-    let simulated = rest.contains(" clock=simulated ");
-    let input = rest.split_once(" input=")?.1.to_string();
-    Some((bus, simulated, input))
+    let (fields, input) = rest.split_once(" input=")?;
+    let field = |k: &str| fields.split(' ').find_map(|f| f.strip_prefix(k));
+    Some(CaptureNote {
+        bus: field("bus=")?.to_string(),
+        simulated: field("clock=")? == "simulated",
+        duration: field("duration=").and_then(|d| d.parse().ok()),
+        input: input.to_string(),
+    })
 }
 
 /// Run prepared backends (one per bus, in rig order) to the end, forwarding

@@ -129,6 +129,9 @@ struct ChannelRt {
     series: Series,
 }
 
+/// How much of a run the report's per-tick series keep, seconds.
+pub const SERIES_SECONDS: f64 = 300.0;
+
 /// Consecutive failed ticks after which the bus is given up (a second of
 /// silence at 100 Hz): transient errors are retried by the next tick.
 pub const MAX_CONSECUTIVE_ERRORS: u32 = 100;
@@ -198,8 +201,10 @@ impl<B: Bus, C: Clock> BusLoop<B, C> {
         };
         let end_time = options.duration.map_or(input_len, |d| d.min(input_len));
         let stop_timeout = rig.safety.stop_timeout.as_secs_f64();
+        // The series cover the first SERIES_SECONDS of a run: enough for
+        // any plot a person reads, and it keeps a long show's memory flat.
         let series_cap = if options.series && end_time.is_finite() {
-            ((end_time + stop_timeout) * b.rate_hz).ceil() as usize + 8
+            (((end_time + stop_timeout).min(SERIES_SECONDS)) * b.rate_hz).ceil() as usize + 8
         } else {
             0
         };
@@ -454,7 +459,16 @@ impl<B: Bus, C: Clock> BusLoop<B, C> {
                 }
                 self.stop_s = Some(t - since);
                 if self.after_stop == AfterStop::TorqueOff {
-                    let _ = self.backend.torque(false);
+                    // Once more if the first try fails: this is the last
+                    // thing the run says to the servos.
+                    if let Err(e) = self
+                        .backend
+                        .torque(false)
+                        .or_else(|_| self.backend.torque(false))
+                    {
+                        self.ended = "stopped, but torque off failed";
+                        self.note_error(e);
+                    }
                 }
                 self.phase = Phase::Done;
                 return Step::Done;
@@ -579,7 +593,10 @@ where
         "real"
     };
     let mut handles = Vec::new();
+    // A bus that cannot start stops the others (they ease to neutral).
+    let failed = Arc::new(std::sync::atomic::AtomicBool::new(false));
     for (i, (backend, clock)) in backends.into_iter().zip(clocks).enumerate() {
+        let failed = failed.clone();
         let mut lp = BusLoop::new(
             rig,
             i,
@@ -602,9 +619,12 @@ where
                     };
                     lp.set_scheduling(s);
                 }
-                lp.start().map_err(|source| RunError::Start {
-                    bus: rig.buses[i].name.clone(),
-                    source,
+                lp.start().map_err(|source| {
+                    failed.store(true, Ordering::SeqCst);
+                    RunError::Start {
+                        bus: rig.buses[i].name.clone(),
+                        source,
+                    }
                 })?;
                 while lp.tick() == Step::Continue {}
                 Ok(lp.finish(&rig))
@@ -614,6 +634,9 @@ where
     }
     while handles.iter().any(|(_, h)| !h.is_finished()) {
         watch(&control);
+        if failed.load(Ordering::SeqCst) {
+            control.stop();
+        }
         std::thread::sleep(Duration::from_millis(10));
     }
     let mut buses = Vec::new();
