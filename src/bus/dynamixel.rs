@@ -143,6 +143,8 @@ struct Slot {
     hardware_error: u8,
     /// Seen the Alert bit in a status since the last hardware error read.
     alert: bool,
+    /// Times it was found reset and set up again.
+    resets: u32,
 }
 
 /// Timing knobs of the feedback path.
@@ -180,6 +182,9 @@ pub struct Dynamixel {
     goals: Vec<SyncWriteData<[u8; 4]>>,
     /// Ids to Sync Read (the servos answering), reused.
     read_ids: Vec<u8>,
+    /// The port, for reopening after the adapter was unplugged.
+    port: std::path::PathBuf,
+    buffer: usize,
     /// When the bytes written so far will have left the wire: a write
     /// returns once the bytes are queued, and replies to a read queue behind
     /// them, so read deadlines count from here.
@@ -235,8 +240,33 @@ impl Dynamixel {
             slots: Vec::with_capacity(servos),
             goals: Vec::with_capacity(servos),
             read_ids: Vec::with_capacity(servos),
+            port: port.to_path_buf(),
+            buffer: size,
             line_free: Instant::now(),
         })
+    }
+
+    /// Open the port again (a USB adapter that was unplugged and came back
+    /// under the same name) and set every servo that was running up again:
+    /// if the servos lost power too, their settings are gone.
+    pub fn reopen(&mut self) -> Result<(), DxlError> {
+        let open_err = |source| DxlError::Open {
+            port: self.port.display().to_string(),
+            source,
+        };
+        let serial =
+            dynamixel2::serial2::SerialPort::open(&self.port, self.baud).map_err(open_err)?;
+        let mut client = Client::with_buffers(serial, vec![0; self.buffer], vec![0; self.buffer])
+            .map_err(|e| open_err(io::Error::other(e.to_string())))?;
+        client.set_baud_rate(self.baud).map_err(open_err)?;
+        self.client = client;
+        self.line_free = Instant::now();
+        for i in 0..self.slots.len() {
+            if self.slots[i].misses < 3 {
+                self.setup_servo(i)?;
+            }
+        }
+        Ok(())
     }
 
     pub fn baud(&self) -> u32 {
@@ -329,6 +359,7 @@ impl Dynamixel {
                 misses: 0,
                 hardware_error: 0,
                 alert: false,
+                resets: 0,
             });
         }
         for i in 0..self.slots.len() {
@@ -531,24 +562,32 @@ impl Dynamixel {
                 continue;
             }
             let id = self.slots[i].setup.id;
+            // Torque Enable (64) through Hardware Error Status (70) in one
+            // read: an error latched, or torque found off though we turned
+            // it on (the servo browned out and came back with defaults).
             let deadline =
-                Instant::now() + wire_time(14 + status_len(1), self.baud) + self.timing.margin;
+                Instant::now() + wire_time(14 + status_len(7), self.baud) + self.timing.margin;
             let ok = self
                 .client
                 .write_instruction(id, instruction_id::READ, 4, |b| {
-                    b[0..2].copy_from_slice(&addr::HARDWARE_ERROR_STATUS.to_le_bytes());
-                    b[2..4].copy_from_slice(&1u16.to_le_bytes());
+                    b[0..2].copy_from_slice(&addr::TORQUE_ENABLE.to_le_bytes());
+                    b[2..4].copy_from_slice(&7u16.to_le_bytes());
                 })
                 .is_ok();
             if !ok {
                 continue;
             }
+            let mut reset = false;
             loop {
                 match self.client.read_status_response_deadline(deadline) {
                     Ok(st) => {
-                        if st.packet_id() == id && !st.parameters().is_empty() {
-                            self.slots[i].hardware_error = st.parameters()[0];
+                        let p = st.parameters();
+                        if st.packet_id() == id && p.len() >= 7 {
+                            self.slots[i].hardware_error = p[6];
                             self.slots[i].alert = false;
+                            // Torque off without an error: nobody but a power
+                            // dip turns it off.
+                            reset = p[0] == 0 && p[6] == 0;
                         }
                         break;
                     }
@@ -556,7 +595,16 @@ impl Dynamixel {
                     Err(_) => break,
                 }
             }
+            if reset && self.setup_servo(i).is_ok() {
+                self.slots[i].resets += 1;
+            }
         }
+    }
+
+    /// How often servo `i` was found reset (torque off, settings lost) and
+    /// set up again.
+    pub fn resets(&self, i: usize) -> u32 {
+        self.slots.get(i).map_or(0, |s| s.resets)
     }
 
     /// Last feedback of servo `i` (rig order).
@@ -650,10 +698,33 @@ mod tests {
 /// one on the tick path does not allocate, and worded only after the run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Event {
-    MissingAtStart { id: u8 },
-    StoppedAnswering { id: u8, at: Duration },
-    AnsweringAgain { id: u8, at: Duration },
-    HardwareError { id: u8, bits: u8, at: Duration },
+    MissingAtStart {
+        id: u8,
+    },
+    StoppedAnswering {
+        id: u8,
+        at: Duration,
+    },
+    AnsweringAgain {
+        id: u8,
+        at: Duration,
+    },
+    HardwareError {
+        id: u8,
+        bits: u8,
+        at: Duration,
+    },
+    /// Found with torque off and its settings gone (a power dip), set up again.
+    Reset {
+        id: u8,
+        at: Duration,
+    },
+    PortLost {
+        at: Duration,
+    },
+    PortBack {
+        at: Duration,
+    },
 }
 
 impl std::fmt::Display for Event {
@@ -683,6 +754,21 @@ impl std::fmt::Display for Event {
                     " (it cut its own torque; `animatron` reboots it only when asked)"
                 )
             }
+            Event::Reset { id, at } => write!(
+                f,
+                "servo {id} was found reset at {:.2} s (torque off, settings lost: a power dip?); set up again",
+                at.as_secs_f64()
+            ),
+            Event::PortLost { at } => write!(
+                f,
+                "the port stopped working at {:.2} s (unplugged?); retrying",
+                at.as_secs_f64()
+            ),
+            Event::PortBack { at } => write!(
+                f,
+                "the port works again since {:.2} s; servos set up again",
+                at.as_secs_f64()
+            ),
         }
     }
 }
@@ -717,7 +803,12 @@ pub struct DynamixelBus {
     /// Per servo: was it answering at the last read, and its last error bits.
     answering: Vec<bool>,
     reported_bits: Vec<u8>,
+    reported_resets: Vec<u32>,
     events: Vec<Event>,
+    /// False from an I/O error on the port until it opens again.
+    connected: bool,
+    reopen_at: u32,
+    reopen_backoff: u32,
 }
 
 impl DynamixelBus {
@@ -735,7 +826,11 @@ impl DynamixelBus {
             errors_every: 100,
             answering: Vec::new(),
             reported_bits: Vec::new(),
+            reported_resets: Vec::new(),
             events: Vec::with_capacity(MAX_EVENTS),
+            connected: true,
+            reopen_at: 0,
+            reopen_backoff: 5,
         }
     }
 
@@ -749,6 +844,29 @@ impl DynamixelBus {
     pub fn events(&self) -> &[Event] {
         &self.events
     }
+
+    /// The port failed: stop using it until it reopens. The loop keeps
+    /// running (other buses, the stop timer); nothing reaches these servos
+    /// meanwhile, and they hold their last goal.
+    fn lost(&mut self) {
+        if self.connected {
+            self.connected = false;
+            self.reopen_backoff = 5;
+            self.reopen_at = self.calls + self.reopen_backoff;
+            let at = self.started.elapsed();
+            self.note(Event::PortLost { at });
+        }
+    }
+}
+
+/// An error that means the port itself is gone, not one servo.
+fn port_gone(e: &DxlError) -> bool {
+    matches!(
+        e,
+        DxlError::Write(WriteError::Write(_))
+            | DxlError::Write(WriteError::DiscardBuffer(_))
+            | DxlError::Open { .. }
+    )
 }
 
 fn io_error(e: DxlError) -> super::BusError {
@@ -786,6 +904,7 @@ impl super::Bus for DynamixelBus {
         self.started = Instant::now();
         self.answering = setups.iter().map(|s| !missing.contains(&s.id)).collect();
         self.reported_bits = vec![0; setups.len()];
+        self.reported_resets = vec![0; setups.len()];
         for id in missing {
             self.note(Event::MissingAtStart { id });
         }
@@ -801,13 +920,34 @@ impl super::Bus for DynamixelBus {
         for (g, &t) in goals.iter_mut().zip(&targets[..n]) {
             *g = t.round() as i32;
         }
-        self.dxl.write_goals(&goals[..n]).map_err(io_error)
+        if !self.connected {
+            return Ok(());
+        }
+        match self.dxl.write_goals(&goals[..n]) {
+            Err(e) if port_gone(&e) => {
+                self.lost();
+                Ok(())
+            }
+            other => other.map_err(io_error),
+        }
     }
 
     fn read(&mut self, present: &mut [f64]) -> Result<bool, super::BusError> {
         self.calls = self.calls.wrapping_add(1);
-        let now = Instant::now();
-        let at = now - self.started;
+        let at = self.started.elapsed();
+        if !self.connected {
+            present.fill(f64::NAN);
+            if self.calls >= self.reopen_at {
+                if self.dxl.reopen().is_ok() {
+                    self.connected = true;
+                    self.note(Event::PortBack { at });
+                } else {
+                    self.reopen_backoff = (self.reopen_backoff * 2).min(100);
+                    self.reopen_at = self.calls + self.reopen_backoff;
+                }
+            }
+            return Ok(true);
+        }
         // Probing costs only when someone is missing; it backs off from 5
         // to 100 calls (50 ms to 1 s at 100 Hz) while nobody comes back.
         if self.calls >= self.probe_at {
@@ -824,7 +964,16 @@ impl super::Bus for DynamixelBus {
             self.errors_at = self.calls + self.errors_every.max(1);
         }
         if self.calls.is_multiple_of(self.feedback_every.max(1)) {
-            self.dxl.read_feedback().map_err(io_error)?;
+            match self.dxl.read_feedback() {
+                Err(e) if port_gone(&e) => {
+                    self.lost();
+                    present.fill(f64::NAN);
+                    return Ok(true);
+                }
+                other => {
+                    other.map_err(io_error)?;
+                }
+            }
         }
         for (i, p) in present.iter_mut().enumerate().take(n) {
             let id = self.dxl.id(i);
@@ -843,6 +992,11 @@ impl super::Bus for DynamixelBus {
                 } else {
                     Event::StoppedAnswering { id, at }
                 });
+            }
+            let resets = self.dxl.resets(i);
+            if resets != self.reported_resets[i] {
+                self.reported_resets[i] = resets;
+                self.note(Event::Reset { id, at });
             }
             let bits = self.dxl.hardware_error(i);
             if bits != self.reported_bits[i] {
