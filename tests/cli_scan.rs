@@ -67,6 +67,45 @@ fn scan_maestro_reports_errors_and_positions() {
 }
 
 #[test]
+fn scan_slcan_queries_the_rigs_rmd_ids() {
+    use animatron_sim::can::{CanBus, RmdMotor, Slcan};
+    // Motors 1 and 3 on the bus; the rig asks for 1, 2 and 3.
+    let mut can = CanBus::new(1_000_000);
+    can.add(Box::new(RmdMotor::new(1, 0)));
+    can.add(Box::new(RmdMotor::new(3, 0)));
+    let server = PtyServer::start(Slcan::new(can, 115_200), None).unwrap();
+    let dir = std::env::temp_dir().join(format!("animatron-scan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rig = dir.join("neck.toml");
+    let neck = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/rigs/rmd-neck.toml"
+    ))
+    .unwrap();
+    std::fs::write(&rig, neck).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
+        .args([
+            "scan",
+            "--port",
+            server.path().to_str().unwrap(),
+            "--protocol",
+            "slcan",
+            "--rig",
+            rig.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("SLCAN open at 1000000 bit/s"), "{text}");
+    assert!(text.contains("RMD id  1"), "{text}");
+    assert!(text.contains("RMD id  3"), "{text}");
+    assert!(!text.contains("RMD id  2"), "{text}");
+    assert!(text.contains("2 motors found"), "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn scan_with_an_unknown_protocol_says_what_is_expected() {
     let out = Command::new(env!("CARGO_BIN_EXE_animatron"))
         .args(["scan", "--port", "/dev/null", "--protocol", "modbus"])

@@ -21,6 +21,11 @@ pub trait CanPort: Send {
     fn send(&mut self, frame: &CanFrame) -> io::Result<()>;
     /// The next frame, or `None` when `timeout` passes first.
     fn recv(&mut self, timeout: Duration) -> io::Result<Option<CanFrame>>;
+    /// Time the transport itself adds to carry `frames` frames each way
+    /// (a serial line to an adapter); read deadlines add it to the CAN time.
+    fn line_time(&self, _frames: usize) -> Duration {
+        Duration::ZERO
+    }
 }
 
 /// SocketCAN through the `socketcan` crate.
@@ -89,6 +94,9 @@ pub struct Slcan<P: Read + Write + Send> {
     out: Vec<u8>,
     /// Bytes read past the end of the last line.
     pending: Vec<u8>,
+    /// The serial rate to the adapter (USB CDC adapters ignore it and are
+    /// faster; a TTL adapter is this slow).
+    pub serial_baud: u32,
 }
 
 impl Slcan<Box<dyn serialport::SerialPort>> {
@@ -115,6 +123,7 @@ impl<P: Read + Write + Send> Slcan<P> {
             line: Vec::with_capacity(64),
             out: Vec::with_capacity(64),
             pending: Vec::with_capacity(256),
+            serial_baud: 115_200,
         };
         s.port.write_all(b"C\r")?;
         s.expect_ok("C")?;
@@ -192,6 +201,14 @@ enum LineEnd {
 }
 
 impl<P: Read + Write + Send> CanPort for Slcan<P> {
+    fn line_time(&self, frames: usize) -> Duration {
+        // A data frame is `tIIIL` + 16 hex digits + CR, 22 bytes, and the
+        // adapter may acknowledge each with `z\r`: 24 bytes each way.
+        Duration::from_nanos(
+            (frames as u64 * 2 * 24 * 10 * 1_000_000_000).div_ceil(self.serial_baud.max(1) as u64),
+        )
+    }
+
     fn send(&mut self, frame: &CanFrame) -> io::Result<()> {
         self.out.clear();
         slcan::encode(frame, &mut self.out);

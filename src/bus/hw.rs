@@ -287,7 +287,8 @@ pub fn open_serial(
             )
         }
         BusKind::RmdSlcan => {
-            let port = Slcan::open(path, bus.bitrate).map_err(|e| err(bus, e))?;
+            let mut port = Slcan::open(path, bus.bitrate).map_err(|e| err(bus, e))?;
+            port.serial_baud = bus.baud;
             (
                 Box::new(RmdBus::new(Rmd::new(port, bus.bitrate), watchdog_ms(rig))),
                 format!(

@@ -231,9 +231,12 @@ impl<P: super::can::CanPort> Rmd<P> {
     /// byte, within a few frame times.
     fn ask(&mut self, frame: CanFrame, motor: u8) -> std::io::Result<Option<Reply>> {
         self.port.send(&frame)?;
+        // Off the tick path (start, status, scan): generous, so a slow
+        // adapter line or a busy host does not make a motor look missing.
         let deadline = std::time::Instant::now()
             + frame_time(self.bitrate) * 4
-            + std::time::Duration::from_millis(2);
+            + self.port.line_time(1)
+            + std::time::Duration::from_millis(20);
         loop {
             let left = deadline.saturating_duration_since(std::time::Instant::now());
             if left.is_zero() {
@@ -281,6 +284,7 @@ impl<P: super::can::CanPort> Rmd<P> {
         let n = self.motors.len().min(angles_centideg.len());
         let deadline = std::time::Instant::now()
             + frame_time(self.bitrate) * (2 * n as u32 + 2)
+            + self.port.line_time(n)
             + std::time::Duration::from_millis(1);
         for m in self.misses.iter_mut().take(n) {
             *m += 1;

@@ -200,7 +200,8 @@ pub fn rmd<C: Clock>(
     if let Some(sink) = record {
         rec = rec.with_sink(sink);
     }
-    let port = Slcan::start(ByteLink::new(rec, clock), b.bitrate)?;
+    let mut port = Slcan::start(ByteLink::new(rec, clock), b.bitrate)?;
+    port.serial_baud = serial;
     let watchdog = rig
         .safety
         .watchdog

@@ -274,8 +274,23 @@ pub fn run(command: Command) -> CliResult {
             port,
             protocol,
             baud,
-            rig: _,
-        } => scan::run(&port, &protocol, baud.as_deref(), None),
+            rig,
+        } => {
+            let ids = match &rig {
+                Some(path) => {
+                    let rig = crate::rig::Rig::load(path).map_err(|e| Failure(e.to_string()))?;
+                    Some(
+                        rig.channels
+                            .iter()
+                            .filter(|c| rig.buses[c.bus].kind.is_can())
+                            .map(|c| c.id as u8)
+                            .collect(),
+                    )
+                }
+                None => None,
+            };
+            scan::run(&port, &protocol, baud.as_deref(), ids)
+        }
         Command::Replay {
             capture,
             rig,
