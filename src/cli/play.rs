@@ -292,9 +292,10 @@ pub fn run_backends<C: Clock>(
     options: &RunOptions,
     progress: Option<&dyn Fn(f64)>,
 ) -> Result<RunReport, Failure> {
-    signal::install();
     let control = RunControl::new();
-    let seen = signal::count();
+    // tokio watches the signals beside the loop; the ticks never see it.
+    let _signals = signal::watch(control.clone())
+        .map_err(|e| Failure(format!("cannot watch for Ctrl-C: {e}")))?;
     let started = std::time::Instant::now();
     let report = crate::control::run(
         rig,
@@ -303,14 +304,9 @@ pub fn run_backends<C: Clock>(
         clocks,
         control,
         options,
-        |c| {
+        |_| {
             if let Some(p) = progress {
                 p(started.elapsed().as_secs_f64());
-            }
-            match signal::count() - seen {
-                0 => {}
-                1 => c.stop(),
-                _ => c.abort(),
             }
         },
     )?;

@@ -1,30 +1,83 @@
-//! Ctrl-C and SIGTERM as a counter, without a signal crate: the handler only
-//! increments an atomic, the thread waiting on the run reads it. The first
-//! signal asks the loop to ease to neutral and stop; a second cuts torque.
+//! Ctrl-C and SIGTERM, watched by tokio around the loop (never in it).
+//!
+//! The bus threads run the ticks; a small tokio runtime on a thread of its
+//! own waits for signals and turns them into requests on the run's
+//! [`RunControl`]: the first asks every bus to ease to neutral and stop, a
+//! second cuts torque at once. When the run ends the watcher is shut down.
 
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::Arc;
 
-static SIGNALS: AtomicU32 = AtomicU32::new(0);
+use tokio::signal::unix::{SignalKind, signal};
 
-extern "C" fn on_signal(_: libc::c_int) {
-    SIGNALS.fetch_add(1, Ordering::SeqCst);
+use super::run::RunControl;
+
+/// A running signal watcher.
+pub struct SignalWatch {
+    shutdown: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
-/// Install the handler for SIGINT and SIGTERM.
-pub fn install() {
-    // SAFETY: the handler is async-signal-safe (one atomic add); the
-    // sigaction struct is zeroed and then filled before the call.
-    unsafe {
-        let mut sa: libc::sigaction = std::mem::zeroed();
-        sa.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as usize;
-        libc::sigemptyset(&mut sa.sa_mask);
-        sa.sa_flags = libc::SA_RESTART;
-        libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
-        libc::sigaction(libc::SIGTERM, &sa, std::ptr::null_mut());
+/// Start watching SIGINT and SIGTERM for `control`. Returns once the
+/// handlers are installed, so a signal right after start is not missed.
+pub fn watch(control: Arc<RunControl>) -> std::io::Result<SignalWatch> {
+    let (tx, mut rx) = tokio::sync::oneshot::channel::<()>();
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<std::io::Result<()>>();
+    let thread = std::thread::Builder::new()
+        .name("animatron-signals".into())
+        .spawn(move || {
+            let rt = match tokio::runtime::Builder::new_current_thread()
+                .enable_io()
+                .build()
+            {
+                Ok(rt) => rt,
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    return;
+                }
+            };
+            rt.block_on(async move {
+                let (mut int, mut term) = match (
+                    signal(SignalKind::interrupt()),
+                    signal(SignalKind::terminate()),
+                ) {
+                    (Ok(i), Ok(t)) => (i, t),
+                    (Err(e), _) | (_, Err(e)) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                let _ = ready_tx.send(Ok(()));
+                let mut seen = 0u32;
+                loop {
+                    tokio::select! {
+                        _ = int.recv() => seen += 1,
+                        _ = term.recv() => seen += 1,
+                        _ = &mut rx => return,
+                    }
+                    if seen == 1 {
+                        control.stop();
+                    } else {
+                        control.abort();
+                    }
+                }
+            });
+        })?;
+    ready_rx
+        .recv()
+        .map_err(|_| std::io::Error::other("the signal thread ended before it started"))??;
+    Ok(SignalWatch {
+        shutdown: Some(tx),
+        thread: Some(thread),
+    })
+}
+
+impl Drop for SignalWatch {
+    fn drop(&mut self) {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
-}
-
-/// How many stop signals have arrived.
-pub fn count() -> u32 {
-    SIGNALS.load(Ordering::SeqCst)
 }
