@@ -942,7 +942,9 @@ impl super::Bus for DynamixelBus {
                     self.connected = true;
                     self.note(Event::PortBack { at });
                 } else {
-                    self.reopen_backoff = (self.reopen_backoff * 2).min(100);
+                    // Opening a missing port fails at once, so trying every
+                    // 200 ms at most costs nothing and finds it back soon.
+                    self.reopen_backoff = (self.reopen_backoff * 2).min(20);
                     self.reopen_at = self.calls + self.reopen_backoff;
                 }
             }
