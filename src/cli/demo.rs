@@ -205,7 +205,7 @@ fn write_robot_gif(
         face: FaceOptions::default()
             .with_size(200, 250)
             .with_distances(rig.face),
-        title: Some("asked (left) and what the servos show (right)".into()),
+        title: Some("asked, and shown by the servos".into()),
         ..SheetOptions::default()
     };
     // The report's series are in each channel's unit; back to native.
