@@ -804,6 +804,8 @@ pub struct DynamixelBus {
     answering: Vec<bool>,
     reported_bits: Vec<u8>,
     reported_resets: Vec<u32>,
+    /// Good reads in a row, per servo.
+    streak: Vec<u32>,
     events: Vec<Event>,
     /// False from an I/O error on the port until it opens again.
     connected: bool,
@@ -827,6 +829,7 @@ impl DynamixelBus {
             answering: Vec::new(),
             reported_bits: Vec::new(),
             reported_resets: Vec::new(),
+            streak: Vec::new(),
             events: Vec::with_capacity(MAX_EVENTS),
             connected: true,
             reopen_at: 0,
@@ -905,6 +908,7 @@ impl super::Bus for DynamixelBus {
         self.answering = setups.iter().map(|s| !missing.contains(&s.id)).collect();
         self.reported_bits = vec![0; setups.len()];
         self.reported_resets = vec![0; setups.len()];
+        self.streak = vec![0; setups.len()];
         for id in missing {
             self.note(Event::MissingAtStart { id });
         }
@@ -986,7 +990,19 @@ impl super::Bus for DynamixelBus {
             };
             // One late reply is noise on a busy line; a servo counts as gone
             // once it has left the read list (three misses in a row).
-            let answering = misses < 3 && self.dxl.feedback(i).is_some();
+            // Back only after ten good reads in a row: a servo flapping on a
+            // noisy line is one fault, not a report every other tick.
+            let ok_now = misses == 0 && self.dxl.feedback(i).is_some();
+            self.streak[i] = if ok_now {
+                self.streak[i].saturating_add(1)
+            } else {
+                0
+            };
+            let answering = if self.answering[i] {
+                misses < 3 && self.dxl.feedback(i).is_some()
+            } else {
+                self.streak[i] >= 10
+            };
             if answering != self.answering[i] {
                 self.answering[i] = answering;
                 self.note(if answering {
