@@ -1,5 +1,12 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // Output piped into `head` and closed early should end the program
+    // quietly, as other command-line tools do, not make `println!` panic.
+    // SAFETY: setting a signal's disposition to the default at start-up,
+    // before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     animatron::cli::main()
 }

@@ -1,4 +1,6 @@
-//! The device list file: which emulated devices sit on a link, until the project's rig format lands.
+//! The device list file: which emulated devices sit on a link. The binary's `--rig FILE` takes either
+//! an animatron rig file (its buses and channels say which devices to emulate, see
+//! [`DeviceList::from_rig`]) or this smaller list, which also scripts faults.
 //!
 //! Read by the `animatron-sim` binary (`--rig FILE`) and by tests; it builds the emulators that the
 //! transports then serve. TOML, one section per protocol, every field but ids and models optional:
@@ -203,12 +205,138 @@ fn default_can_bitrate() -> u32 {
 }
 
 impl DeviceList {
-    /// Parse from TOML text; `path` only labels errors.
+    /// Parse from TOML text; `path` only labels errors. The text may be a
+    /// device list or an animatron rig file (it has `[[bus]]` tables): a
+    /// rig's buses become the devices they drive, see [`DeviceList::from_rig`].
     pub fn parse(text: &str, path: &str) -> Result<Self, RigError> {
+        if let Ok(v) = text.parse::<toml::Table>()
+            && v.contains_key("bus")
+        {
+            return Self::from_rig(&v, path, None);
+        }
         let list: DeviceList = toml::from_str(text).map_err(|source| RigError::Toml {
             path: path.to_string(),
             source,
         })?;
+        list.validate(path)?;
+        Ok(list)
+    }
+
+    /// The devices an animatron rig file drives, read from its `[[bus]]`
+    /// and `[[channel]]` tables (this crate knows nothing else of the rig
+    /// format): for each protocol the first bus of that kind, or the bus
+    /// named `only`. Dynamixel servos rest at their channel's neutral
+    /// (degrees from the 2048-tick centre, or native ticks); Maestro channels
+    /// at their home or neutral pulse when the channel is in µs, else at
+    /// 1500 µs; RMD motors at neutral (degrees).
+    pub fn from_rig(rig: &toml::Table, path: &str, only: Option<&str>) -> Result<Self, RigError> {
+        let bad = |msg: String| RigError::Invalid {
+            path: path.to_string(),
+            msg,
+        };
+        let buses = rig
+            .get("bus")
+            .and_then(|b| b.as_array())
+            .ok_or_else(|| bad("expected [[bus]] tables".into()))?;
+        let empty = Vec::new();
+        let channels = rig
+            .get("channel")
+            .and_then(|c| c.as_array())
+            .unwrap_or(&empty);
+        let s = |t: &toml::Value, k: &str| t.get(k).and_then(|v| v.as_str()).map(str::to_string);
+        let n = |t: &toml::Value, k: &str| {
+            t.get(k)
+                .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        };
+        let mut list = DeviceList::default();
+        for b in buses {
+            let name = s(b, "name").unwrap_or_default();
+            if only.is_some_and(|o| o != name) {
+                continue;
+            }
+            let kind = s(b, "kind").unwrap_or_default();
+            let bus_model = s(b, "model");
+            let on_bus: Vec<&toml::Value> = channels
+                .iter()
+                .filter(|c| s(c, "bus").as_deref() == Some(name.as_str()))
+                .collect();
+            let rest = |c: &toml::Value| n(c, "neutral").unwrap_or(0.0);
+            match kind.as_str() {
+                "dynamixel" if list.dynamixel.is_none() => {
+                    let servo = on_bus
+                        .iter()
+                        .map(|c| {
+                            let native = s(c, "unit").as_deref() == Some("native");
+                            DxlServo {
+                                id: n(c, "id").unwrap_or(1.0) as u8,
+                                model: s(c, "model")
+                                    .or(bus_model.clone())
+                                    .unwrap_or_else(|| "XL330-M288".into()),
+                                position: if native {
+                                    rest(c) as i32
+                                } else {
+                                    (2048.0 + rest(c) * 4096.0 / 360.0).round() as i32
+                                },
+                                return_delay: None,
+                            }
+                        })
+                        .collect();
+                    list.dynamixel = Some(DxlSection {
+                        baud: n(b, "baud").map_or(1_000_000, |v| v as u32),
+                        return_delay: None,
+                        servo,
+                    });
+                }
+                "maestro" if list.maestro.is_none() => {
+                    let top = on_bus
+                        .iter()
+                        .filter_map(|c| n(c, "id"))
+                        .fold(0.0f64, f64::max) as usize;
+                    let model = match top {
+                        0..=5 => "micro6",
+                        6..=11 => "mini12",
+                        12..=17 => "mini18",
+                        _ => "mini24",
+                    };
+                    let mut home = vec![0u16; top + 1];
+                    for c in &on_bus {
+                        let id = n(c, "id").unwrap_or(0.0) as usize;
+                        let us = if s(c, "unit").as_deref() == Some("us") {
+                            n(c, "home").unwrap_or(rest(c))
+                        } else {
+                            1500.0
+                        };
+                        if let Some(h) = home.get_mut(id) {
+                            *h = (us * 4.0).round().clamp(0.0, 16383.0) as u16;
+                        }
+                    }
+                    list.maestro = Some(MaestroSection {
+                        model: model.into(),
+                        baud: n(b, "baud").map_or(115_200, |v| v as u32),
+                        device_number: n(b, "device").map_or(12, |v| v as u8),
+                        home,
+                    });
+                }
+                "rmd-slcan" | "rmd-socketcan" if list.rmd.is_none() => {
+                    list.rmd = Some(RmdSection {
+                        bitrate: n(b, "bitrate").map_or(1_000_000, |v| v as u32),
+                        serial_baud: if kind == "rmd-slcan" {
+                            n(b, "baud").map_or(115_200, |v| v as u32)
+                        } else {
+                            115_200
+                        },
+                        motor: on_bus
+                            .iter()
+                            .map(|c| RmdMotor {
+                                id: n(c, "id").unwrap_or(1.0) as u8,
+                                angle: (rest(c) * 100.0).round() as i64,
+                            })
+                            .collect(),
+                    });
+                }
+                _ => {}
+            }
+        }
         list.validate(path)?;
         Ok(list)
     }

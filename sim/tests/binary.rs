@@ -117,3 +117,23 @@ impl Drop for KillOnDrop {
         }
     }
 }
+
+#[test]
+fn the_rig_files_of_the_project_name_the_devices_to_emulate() {
+    use animatron_sim::DeviceList;
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/rigs/");
+    // The reference head: its first Dynamixel bus is the face, 21 servos,
+    // resting at neutral (0° = 2048 ticks).
+    let head =
+        DeviceList::load(std::path::Path::new(&format!("{dir}reference-head.toml"))).unwrap();
+    let dxl = head.dynamixel.as_ref().unwrap();
+    assert_eq!((dxl.baud, dxl.servo.len()), (1_000_000, 21));
+    assert!(dxl.servo.iter().all(|s| s.position == 2048));
+    // The hobby face: twelve channels 0..=11 need a Mini 12.
+    let face = DeviceList::load(std::path::Path::new(&format!("{dir}maestro-face.toml"))).unwrap();
+    assert_eq!(face.maestro.as_ref().unwrap().model, "mini12");
+    // The neck: three RMD motors at 1 Mbit/s.
+    let neck = DeviceList::load(std::path::Path::new(&format!("{dir}rmd-neck.toml"))).unwrap();
+    let rmd = neck.rmd.as_ref().unwrap();
+    assert_eq!((rmd.bitrate, rmd.motor.len()), (1_000_000, 3));
+}
