@@ -430,3 +430,42 @@ fn an_unplugged_port_is_reopened_when_it_comes_back() {
     let tail = &jaw.series.achieved[jaw.series.achieved.len() - 10..];
     assert!(tail.iter().all(|v| v.is_finite()), "{tail:?}");
 }
+
+#[test]
+fn a_servo_of_another_model_than_the_rig_says_is_reported_at_start() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let rig = Rig::parse(RIG, "faulty.toml").unwrap_or_else(|e| panic!("{e}"));
+    // The rig says XM430-W350 for the neck; servo 2 there is an XL430-W250.
+    let mut emu = DxlBus::new(1_000_000);
+    emu.add(Model::Xm430W350, 1, 2048);
+    emu.add(Model::Xl430W250, 2, 2048);
+    let server = PtyServer::start(emu, None).unwrap();
+    let (mut bus, _) =
+        hw::open_serial(&rig, &rig.buses[1], server.path().to_str().unwrap()).unwrap();
+    let chans: Vec<animatron::bus::BusChannel> = rig.buses[1]
+        .channels
+        .iter()
+        .map(|&i| {
+            let c = &rig.channels[i];
+            animatron::bus::BusChannel {
+                id: c.id,
+                min: c.min,
+                max: c.max,
+                max_velocity: c.max_velocity,
+                max_acceleration: c.max_acceleration,
+                home: c.home,
+            }
+        })
+        .collect();
+    let mut present = vec![f64::NAN; chans.len()];
+    bus.start(&chans, &mut present).unwrap();
+    let f = bus.faults();
+    assert_eq!(
+        f,
+        [
+            "servo 2 is a XL430-W250 (1060), the rig says XM430-W350 (1020): check the rig's model, its speed limits depend on it"
+        ]
+    );
+    // Both still run: they were found, and hold where they are.
+    assert_eq!(present, [2048.0, 2048.0]);
+}

@@ -68,6 +68,12 @@ pub fn model_name(model: u16) -> &'static str {
     }
 }
 
+/// The model number of a model name, as the rig files spell them.
+pub fn model_number(name: &str) -> Option<u16> {
+    (0..=2000u16)
+        .find(|&n| model_name(n).eq_ignore_ascii_case(name) && model_name(n) != "unknown model")
+}
+
 /// Hardware Error Status bits (protocols.md §2, address 70).
 pub fn hardware_error_names(bits: u8) -> impl Iterator<Item = &'static str> {
     [
@@ -701,6 +707,12 @@ pub enum Event {
     MissingAtStart {
         id: u8,
     },
+    /// Ping found another model than the rig names.
+    WrongModel {
+        id: u8,
+        found: u16,
+        expected: u16,
+    },
     StoppedAnswering {
         id: u8,
         at: Duration,
@@ -769,6 +781,16 @@ impl std::fmt::Display for Event {
                 "the port works again since {:.2} s; servos set up again",
                 at.as_secs_f64()
             ),
+            Event::WrongModel {
+                id,
+                found,
+                expected,
+            } => write!(
+                f,
+                "servo {id} is a {} ({found}), the rig says {} ({expected}): check the rig's model, its speed limits depend on it",
+                model_name(found),
+                model_name(expected)
+            ),
         }
     }
 }
@@ -806,6 +828,8 @@ pub struct DynamixelBus {
     reported_resets: Vec<u32>,
     /// Good reads in a row, per servo.
     streak: Vec<u32>,
+    /// The model number the rig expects of each servo, in channel order.
+    pub expected_models: Vec<Option<u16>>,
     events: Vec<Event>,
     /// False from an I/O error on the port until it opens again.
     connected: bool,
@@ -830,6 +854,7 @@ impl DynamixelBus {
             reported_bits: Vec::new(),
             reported_resets: Vec::new(),
             streak: Vec::new(),
+            expected_models: Vec::new(),
             events: Vec::with_capacity(MAX_EVENTS),
             connected: true,
             reopen_at: 0,
@@ -903,7 +928,19 @@ impl super::Bus for DynamixelBus {
                 ),
             })
             .collect();
-        let (_, missing) = self.dxl.start(&setups).map_err(io_error)?;
+        let (found, missing) = self.dxl.start(&setups).map_err(io_error)?;
+        for f in &found {
+            let i = setups.iter().position(|s| s.id == f.id);
+            if let Some(Some(expected)) = i.and_then(|i| self.expected_models.get(i))
+                && *expected != f.model
+            {
+                self.note(Event::WrongModel {
+                    id: f.id,
+                    found: f.model,
+                    expected: *expected,
+                });
+            }
+        }
         self.started = Instant::now();
         self.answering = setups.iter().map(|s| !missing.contains(&s.id)).collect();
         self.reported_bits = vec![0; setups.len()];

@@ -267,8 +267,14 @@ pub fn open_serial(
             };
             let dxl =
                 Dynamixel::open(Path::new(path), bus.baud, n, timing).map_err(|e| err(bus, e))?;
+            let mut b = DynamixelBus::new(dxl);
+            b.expected_models = bus
+                .channels
+                .iter()
+                .map(|&i| super::dynamixel::model_number(rig.channels[i].model.name))
+                .collect();
             (
-                Box::new(DynamixelBus::new(dxl)),
+                Box::new(b),
                 format!(
                     "bus `{}`: Dynamixel on {path} at {} baud",
                     bus.name, bus.baud
