@@ -68,6 +68,23 @@ impl FapInfo {
     }
 }
 
+/// Each inner-lip FAP and the outer-lip FAP that moves the same point of
+/// the contour (4 lower_t_midlip ↔ 51 lower_t_midlip_o, …, 13 ↔ 60). Players
+/// let one stand in for the other when only one is given (Xface's
+/// `adjustFAPs`, greta-engine.md §1.3).
+pub const INNER_OUTER_LIPS: [(u8, u8); 10] = [
+    (4, 51),
+    (5, 52),
+    (6, 53),
+    (7, 54),
+    (8, 55),
+    (9, 56),
+    (10, 57),
+    (11, 58),
+    (12, 59),
+    (13, 60),
+];
+
 /// Number of FAPs in the standard.
 pub const FAP_COUNT: usize = 68;
 
@@ -243,6 +260,21 @@ mod tests {
             .collect();
         assert_eq!(groups, [2, 16, 12, 8, 4, 5, 3, 10, 4, 4]);
         assert!(by_number(0).is_none() && by_number(69).is_none());
+    }
+
+    #[test]
+    fn inner_and_outer_lip_pairs_share_unit_and_direction() {
+        for (i, o) in INNER_OUTER_LIPS {
+            let (a, b) = (by_number(i).unwrap(), by_number(o).unwrap());
+            assert_eq!(
+                (a.unit, a.positive),
+                (b.unit, b.positive),
+                "{} {}",
+                a.name,
+                b.name
+            );
+            assert_eq!((a.group, b.group), (2, 8));
+        }
     }
 
     #[test]

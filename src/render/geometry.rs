@@ -439,18 +439,16 @@ fn direction(d: Direction) -> Option<(f64, f64, f64)> {
 }
 
 /// Inner/outer lip FAPs that stand in for each other when only one is known.
-const LIP_PAIRS: [(usize, usize); 10] = [
-    (4, 51),
-    (5, 52),
-    (6, 53),
-    (7, 54),
-    (8, 55),
-    (9, 56),
-    (10, 57),
-    (11, 58),
-    (12, 59),
-    (13, 60),
-];
+const LIP_PAIRS: [(usize, usize); 10] = {
+    let mut out = [(0usize, 0usize); 10];
+    let mut i = 0;
+    while i < 10 {
+        let (a, b) = crate::mpeg4::fap::INNER_OUTER_LIPS[i];
+        out[i] = (a as usize, b as usize);
+        i += 1;
+    }
+    out
+};
 
 /// Largest linear FAP value drawn, FAPU (values beyond are drawn at this).
 pub const MAX_LINEAR: f64 = 6000.0;

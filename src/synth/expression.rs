@@ -283,18 +283,7 @@ impl Expression {
 /// copies one to the other when one is zero, greta-engine.md §1.3): a profile
 /// that names only F12 still raises the outer corner F59.
 pub fn fill_lips(v: &mut Vec<(u8, f64)>) {
-    const PAIRS: [(u8, u8); 10] = [
-        (4, 51),
-        (5, 52),
-        (6, 53),
-        (7, 54),
-        (8, 55),
-        (9, 56),
-        (10, 57),
-        (11, 58),
-        (12, 59),
-        (13, 60),
-    ];
+    const PAIRS: [(u8, u8); 10] = crate::mpeg4::fap::INNER_OUTER_LIPS;
     let mut add = Vec::new();
     for (inner, outer) in PAIRS {
         let has = |n: u8| v.iter().any(|(m, _)| *m == n);
