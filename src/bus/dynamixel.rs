@@ -300,7 +300,7 @@ impl Dynamixel {
                         firmware: p[2],
                     });
                 }
-                Err(e) if early_timeout(&e, deadline) => continue,
+                Err(e) if early_timeout(&e, deadline) => nap(deadline),
                 Err(_) => break None,
             }
         }
@@ -533,7 +533,7 @@ impl Dynamixel {
                 // serial2 waits in whole milliseconds: with less than 1 ms
                 // left it reports a timeout at once. Keep reading until our
                 // own deadline has really passed.
-                Err(e) if early_timeout(&e, deadline) => continue,
+                Err(e) if early_timeout(&e, deadline) => nap(deadline),
                 // Timed out: whoever has not answered by now will not.
                 Err(_) => break,
             }
@@ -564,8 +564,16 @@ impl Dynamixel {
     /// second, or when a status carried the Alert bit).
     pub fn read_hardware_errors(&mut self) {
         for i in 0..self.slots.len() {
-            if self.slots[i].misses >= 3 {
-                continue;
+            self.read_hardware_error(i);
+        }
+    }
+
+    /// [`Self::read_hardware_errors`] for servo `i` alone: one short
+    /// exchange, so a bus can check one servo per tick without overrunning.
+    pub fn read_hardware_error(&mut self, i: usize) {
+        {
+            if i >= self.slots.len() || self.slots[i].misses >= 3 {
+                return;
             }
             let id = self.slots[i].setup.id;
             // Torque Enable (64) through Hardware Error Status (70) in one
@@ -581,7 +589,7 @@ impl Dynamixel {
                 })
                 .is_ok();
             if !ok {
-                continue;
+                return;
             }
             let mut reset = false;
             loop {
@@ -597,7 +605,7 @@ impl Dynamixel {
                         }
                         break;
                     }
-                    Err(e) if early_timeout(&e, deadline) => continue,
+                    Err(e) if early_timeout(&e, deadline) => nap(deadline),
                     Err(_) => break,
                 }
             }
@@ -665,6 +673,14 @@ impl Dynamixel {
 fn early_timeout(e: &ReadError, deadline: Instant) -> bool {
     matches!(e, ReadError::Io(io) if io.kind() == io::ErrorKind::TimedOut)
         && Instant::now() < deadline
+}
+
+/// Wait a little before reading again after an early timeout: polling in a
+/// tight loop for the last millisecond would hold a core (and, at real-time
+/// priority, keep the emulator or another bus thread off it).
+fn nap(deadline: Instant) {
+    let left = deadline.saturating_duration_since(Instant::now());
+    std::thread::sleep(left.min(Duration::from_micros(100)));
 }
 
 /// Try a transfer twice: a single corrupted byte on a long cable should not
@@ -820,8 +836,10 @@ pub struct DynamixelBus {
     probe_at: u32,
     probe_backoff: u32,
     errors_at: u32,
-    /// Read Hardware Error Status every this many calls (100 ≈ 1 s at 100 Hz).
+    /// Check each servo's Hardware Error Status about every this many calls
+    /// (100 ≈ 1 s at 100 Hz), one servo at a time.
     pub errors_every: u32,
+    errors_next: usize,
     /// Per servo: was it answering at the last read, and its last error bits.
     answering: Vec<bool>,
     reported_bits: Vec<u8>,
@@ -848,8 +866,9 @@ impl DynamixelBus {
             started: now,
             probe_at: 5,
             probe_backoff: 5,
-            errors_at: 100,
+            errors_at: 5,
             errors_every: 100,
+            errors_next: 0,
             answering: Vec::new(),
             reported_bits: Vec::new(),
             reported_resets: Vec::new(),
@@ -1002,9 +1021,15 @@ impl super::Bus for DynamixelBus {
             self.probe_at = self.calls + self.probe_backoff;
         }
         let n = present.len().min(self.answering.len());
-        if self.calls >= self.errors_at || (0..n).any(|i| self.dxl.alert(i)) {
-            self.dxl.read_hardware_errors();
-            self.errors_at = self.calls + self.errors_every.max(1);
+        // One servo's error status per turn, round robin, so each is checked
+        // about every `errors_every` ticks and no tick pays for all of them;
+        // a servo that raised the Alert bit is checked at once.
+        if let Some(i) = (0..n).find(|&i| self.dxl.alert(i)) {
+            self.dxl.read_hardware_error(i);
+        } else if n > 0 && self.calls >= self.errors_at {
+            self.dxl.read_hardware_error(self.errors_next % n);
+            self.errors_next = (self.errors_next + 1) % n;
+            self.errors_at = self.calls + (self.errors_every / n as u32).max(1);
         }
         if self.calls.is_multiple_of(self.feedback_every.max(1)) {
             match self.dxl.read_feedback() {
