@@ -15,8 +15,8 @@ const REFERENCE: &str = include_str!("../../config/rigs/reference-head.toml");
 pub fn run(what: &str) -> CliResult {
     match what {
         "loop" => bench_loop(),
-        "bus" => super::pending::not_landed("bench bus", 5),
-        "synth" => super::pending::not_landed("bench synth", 6),
+        "bus" => super::bench_bus::run(),
+        "synth" => super::bench_synth::run(),
         other => Err(Failure(format!(
             "unknown benchmark `{other}`; choose loop, bus or synth"
         ))),

@@ -15,7 +15,6 @@ mod check;
 mod demo;
 mod fit;
 pub mod inspect;
-mod pending;
 mod play;
 mod ports;
 mod render;
@@ -297,8 +296,6 @@ pub fn run(command: Command) -> CliResult {
             input,
         } => replay::run(&capture, &rig, input.as_deref()),
         Command::Fit { file } => fit::run(&file),
-        Command::Bench { what } if what == "bus" => bench_bus::run(),
-        Command::Bench { what } if what == "synth" => bench_synth::run(),
         Command::Bench { what } => bench::run(&what),
     }
 }
