@@ -73,6 +73,16 @@ fn watchdog_ms(rig: &Rig) -> u32 {
         .clamp(1, u128::from(u32::MAX)) as u32
 }
 
+/// The emulator of a Maestro board.
+pub fn emulated_board(board: Board) -> MaestroModel {
+    match board {
+        Board::Micro6 => MaestroModel::Micro6,
+        Board::Mini12 => MaestroModel::Mini12,
+        Board::Mini18 => MaestroModel::Mini18,
+        Board::Mini24 => MaestroModel::Mini24,
+    }
+}
+
 /// The factory device number; a different one means several boards share a
 /// line, which needs the Pololu protocol.
 const DEFAULT_DEVICE: u8 = 12;
@@ -153,12 +163,7 @@ pub fn attach(
                         .clone()
                         .ok_or_else(|| err(bus, "a maestro bus needs `port`"))?,
                     Target::Emulated => {
-                        let model = match board {
-                            Board::Micro6 => MaestroModel::Micro6,
-                            Board::Mini12 => MaestroModel::Mini12,
-                            Board::Mini18 => MaestroModel::Mini18,
-                            Board::Mini24 => MaestroModel::Mini24,
-                        };
+                        let model = emulated_board(board);
                         // The board powers up at each channel's configured home.
                         let mut home = vec![0u16; board.channels() as usize];
                         for &i in &bus.channels {

@@ -7,11 +7,11 @@
 use std::io::Write;
 
 use animatron_sim::can::{CanBus, RmdMotor, Slcan as SlcanEmu};
-use animatron_sim::maestro::{Maestro as MaestroEmu, MaestroModel};
+use animatron_sim::maestro::Maestro as MaestroEmu;
 use animatron_sim::{ByteLink, Clock, DxlBus, Model, Recorder};
 
 use super::can::Slcan;
-use super::maestro::{Board, Framing, Maestro, MaestroBus};
+use super::maestro::{Framing, Maestro, MaestroBus};
 use super::protocol2::DxlBackend;
 use super::rmd::{Rmd, RmdBus};
 use super::{Bus, BusError};
@@ -108,17 +108,8 @@ pub fn maestro<C: Clock>(
     if b.kind != BusKind::Maestro {
         return Err(BusError::Unsupported("not a Maestro bus"));
     }
-    let top = b
-        .channels
-        .iter()
-        .map(|&i| rig.channels[i].id)
-        .max()
-        .unwrap_or(0);
-    let (model, board) = match top {
-        0..=11 => (MaestroModel::Mini12, Board::Mini12),
-        12..=17 => (MaestroModel::Mini18, Board::Mini18),
-        _ => (MaestroModel::Mini24, Board::Mini24),
-    };
+    let board = super::hw::board_for(rig, b);
+    let model = super::hw::emulated_board(board);
     let mut home = vec![0u16; model.channels()];
     for &i in &b.channels {
         let c = &rig.channels[i];
