@@ -469,3 +469,162 @@ fn a_servo_of_another_model_than_the_rig_says_is_reported_at_start() {
     // Both still run: they were found, and hold where they are.
     assert_eq!(present, [2048.0, 2048.0]);
 }
+
+/// A Maestro face on its own port: four hobby servos in µs.
+const MAESTRO_RIG: &str = r#"
+name = "hobby"
+[face]
+es0 = 63.0
+irisd0 = 11.7
+ens0 = 45.0
+mns0 = 20.0
+mw0 = 50.0
+[safety]
+stop_timeout_s = 0.5
+after_stop = "hold"
+[[bus]]
+name = "board"
+kind = "maestro"
+port = "/dev/null"
+baud = 115200
+model = "hobby-standard"
+[[channel]]
+name = "jaw"
+bus = "board"
+id = 0
+unit = "us"
+source = { fap = "open_jaw", gain = 0.5 }
+min = 1000.0
+max = 2000.0
+neutral = 1500.0
+max_velocity = 2000.0
+max_acceleration = 20000.0
+[[channel]]
+name = "brow"
+bus = "board"
+id = 1
+unit = "us"
+source = { fap = "raise_l_i_eyebrow", gain = 1.0 }
+min = 1000.0
+max = 2000.0
+neutral = 1500.0
+max_velocity = 2000.0
+max_acceleration = 20000.0
+"#;
+
+fn maestro_run(kind: FaultKind) -> (RunReport, Vec<u16>) {
+    use animatron_sim::maestro::{Maestro, MaestroModel};
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let rig = Rig::parse(MAESTRO_RIG, "hobby.toml").unwrap_or_else(|e| panic!("{e}"));
+    let dir = std::env::temp_dir().join(format!("animatron-faults-maestro-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let link = dir.join("board");
+    let server = PtyServer::start(
+        Recorder::new(Maestro::new(
+            MaestroModel::Micro6,
+            115_200,
+            12,
+            &[6000, 6000],
+        )),
+        Some(&link),
+    )
+    .unwrap();
+    let now = server.clock().now();
+    server
+        .device()
+        .lock()
+        .unwrap()
+        .inner_mut()
+        .faults
+        .push(Fault::new(None, now + 300_000_000, now + 600_000_000, kind));
+    let (b, _) = hw::open_serial(&rig, &rig.buses[0], link.to_str().unwrap()).unwrap();
+    let sampler = Arc::new(Sampler::new(&input(), &rig.params));
+    let c = clock::monotonic();
+    let options = RunOptions {
+        realtime: true,
+        ..RunOptions::default()
+    };
+    let report = animatron::control::run(
+        &rig,
+        Input::Timeline(sampler),
+        vec![b],
+        vec![c],
+        RunControl::new(),
+        &options,
+        |_| {},
+    )
+    .unwrap();
+    // Every Set Target (84 ch lo hi) the board received, in quarter-µs.
+    let dev = server.device().lock().unwrap();
+    let mut stream = Vec::new();
+    for r in dev
+        .capture()
+        .records
+        .iter()
+        .filter(|r| r.dir == Dir::ToDevice)
+    {
+        stream.extend_from_slice(&r.bytes);
+    }
+    let mut targets = Vec::new();
+    let mut i = 0;
+    while i + 4 <= stream.len() {
+        if stream[i] == 0x84 {
+            targets.push(u16::from(stream[i + 2]) | u16::from(stream[i + 3]) << 7);
+            i += 4;
+        } else {
+            i += 1;
+        }
+    }
+    drop(dev);
+    let _ = std::fs::remove_dir_all(&dir);
+    (report, targets)
+}
+
+#[test]
+fn a_maestro_whose_cable_is_pulled_gets_its_limits_again_when_it_comes_back() {
+    let (report, targets) = maestro_run(FaultKind::Unplug);
+    let b = &report.buses[0];
+    assert_eq!(b.ended, "end of input", "{:?}", b.faults);
+    assert_eq!(
+        count(&b.faults, "the port stopped working"),
+        1,
+        "{:?}",
+        b.faults
+    );
+    assert_eq!(
+        count(&b.faults, "the port works again"),
+        1,
+        "{:?}",
+        b.faults
+    );
+    // 1000–2000 µs are 4000–8000 quarter-µs; nothing outside reached the board.
+    assert!(targets.len() > 50, "{}", targets.len());
+    assert!(
+        targets.iter().all(|&t| (4000..=8000).contains(&t)),
+        "{targets:?}"
+    );
+}
+
+#[test]
+fn a_maestro_that_stops_answering_get_errors_is_reported_once() {
+    let (report, targets) = maestro_run(FaultKind::Mute);
+    let b = &report.buses[0];
+    assert_eq!(b.ended, "end of input", "{:?}", b.faults);
+    assert_eq!(
+        count(&b.faults, "Maestro stopped answering Get Errors"),
+        1,
+        "{:?}",
+        b.faults
+    );
+    assert_eq!(
+        count(&b.faults, "Maestro answers again"),
+        1,
+        "{:?}",
+        b.faults
+    );
+    assert!(
+        targets.iter().all(|&t| (4000..=8000).contains(&t)),
+        "{targets:?}"
+    );
+}

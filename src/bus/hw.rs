@@ -289,8 +289,16 @@ pub fn open_serial(
         BusKind::Maestro => {
             let board = board_for(rig, bus);
             let m = Maestro::open(path, bus.baud, board, framing(bus)).map_err(|e| err(bus, e))?;
+            let mut b = MaestroBus::new(m);
+            let (again, baud) = (path.to_string(), bus.baud);
+            b.reopen = Some(Box::new(move || {
+                serialport::new(&again, baud)
+                    .timeout(std::time::Duration::from_millis(20))
+                    .open()
+                    .map_err(std::io::Error::other)
+            }));
             (
-                Box::new(MaestroBus::new(m)),
+                Box::new(b),
                 format!(
                     "bus `{}`: Maestro ({board:?}) on {path} at {} baud",
                     bus.name, bus.baud

@@ -188,7 +188,8 @@ pub struct ChannelSetup {
 
 /// A Maestro board on a serial port (USB virtual COM or TTL).
 pub struct Maestro<P: std::io::Read + std::io::Write> {
-    port: P,
+    /// The serial port (replaced when a lost port is reopened).
+    pub port: P,
     board: Board,
     encoder: Encoder,
     channels: Vec<u8>,
@@ -273,7 +274,9 @@ impl<P: std::io::Read + std::io::Write> Maestro<P> {
     fn ask(&mut self, reply: &mut [u8]) -> std::io::Result<()> {
         self.port.write_all(&self.out)?;
         let mut got = 0;
-        let deadline = std::time::Instant::now() + std::time::Duration::from_millis(50);
+        // Two bytes come back within a millisecond on any line the board
+        // takes; 10 ms covers USB latency without stalling a tick for long.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_millis(10);
         while got < reply.len() {
             match self.port.read(&mut reply[got..]) {
                 Ok(0) => {}
@@ -332,10 +335,29 @@ pub struct MaestroBus<P: std::io::Read + std::io::Write + Send> {
     pub maestro: Maestro<P>,
     /// Poll Get Errors on one call to `read` in this many.
     pub errors_every: u32,
+    /// Opens the port again after it failed (a USB cable pulled and put
+    /// back); without it a failed port is an error for the loop.
+    pub reopen: Option<Box<dyn FnMut() -> std::io::Result<P> + Send>>,
     calls: u32,
+    started: std::time::Instant,
     errors_seen: u16,
-    faults: Vec<(u32, u16)>,
+    silent: bool,
+    connected: bool,
+    retry_at: u32,
+    backoff: u32,
+    setups: Vec<ChannelSetup>,
+    events: Vec<MaestroEvent>,
     targets: Vec<u16>,
+}
+
+/// A fault as the Maestro backend saw it, worded after the run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum MaestroEvent {
+    Errors { at: std::time::Duration, bits: u16 },
+    Silent { at: std::time::Duration },
+    Answers { at: std::time::Duration },
+    PortLost { at: std::time::Duration },
+    PortBack { at: std::time::Duration },
 }
 
 impl<P: std::io::Read + std::io::Write + Send> MaestroBus<P> {
@@ -343,11 +365,40 @@ impl<P: std::io::Read + std::io::Write + Send> MaestroBus<P> {
         MaestroBus {
             maestro,
             errors_every: 50,
+            reopen: None,
             calls: 0,
+            started: std::time::Instant::now(),
             errors_seen: 0,
-            faults: Vec::with_capacity(64),
+            silent: false,
+            connected: true,
+            retry_at: 0,
+            backoff: 5,
+            setups: Vec::new(),
+            events: Vec::with_capacity(64),
             targets: Vec::with_capacity(24),
         }
+    }
+
+    fn note(&mut self, e: MaestroEvent) {
+        if self.events.len() < self.events.capacity() {
+            self.events.push(e);
+        }
+    }
+
+    /// The port failed: with a way to reopen it, keep the loop running and
+    /// retry; without one, it is the loop's error.
+    fn lost(&mut self, e: std::io::Error) -> Result<(), super::BusError> {
+        if self.reopen.is_none() {
+            return Err(e.into());
+        }
+        if self.connected {
+            self.connected = false;
+            self.backoff = 5;
+            self.retry_at = self.calls + self.backoff;
+            let at = self.started.elapsed();
+            self.note(MaestroEvent::PortLost { at });
+        }
+        Ok(())
     }
 }
 
@@ -360,7 +411,7 @@ impl<P: std::io::Read + std::io::Write + Send> super::Bus for MaestroBus<P> {
         // Native units are quarter-µs: the board's speed unit is
         // (0.25 µs)/(10 ms) = native/10 ms, its acceleration unit
         // (0.25 µs)/(10 ms)/(80 ms) = native per 0.8 ms².
-        let setups: Vec<ChannelSetup> = channels
+        self.setups = channels
             .iter()
             .map(|c| ChannelSetup {
                 channel: c.id.min(23) as u8,
@@ -368,9 +419,13 @@ impl<P: std::io::Read + std::io::Write + Send> super::Bus for MaestroBus<P> {
                 acceleration: acceleration_units(c.max_acceleration / 4.0),
             })
             .collect();
-        let errors = self.maestro.start(&setups)?;
+        let errors = self.maestro.start(&self.setups)?;
+        self.started = std::time::Instant::now();
         if errors != 0 {
-            self.faults.push((0, errors));
+            self.note(MaestroEvent::Errors {
+                at: std::time::Duration::ZERO,
+                bits: errors,
+            });
         }
         self.targets = vec![0; channels.len()];
         present.fill(f64::NAN);
@@ -378,26 +433,68 @@ impl<P: std::io::Read + std::io::Write + Send> super::Bus for MaestroBus<P> {
     }
 
     fn write(&mut self, targets: &[f64]) -> Result<(), super::BusError> {
+        if !self.connected {
+            return Ok(());
+        }
         for (t, &v) in self.targets.iter_mut().zip(targets) {
             *t = v.round().clamp(0.0, 16383.0) as u16;
         }
-        Ok(self.maestro.write_targets(&self.targets)?)
+        match self.maestro.write_targets(&self.targets) {
+            Ok(()) => Ok(()),
+            Err(e) => self.lost(e),
+        }
     }
 
     fn read(&mut self, _present: &mut [f64]) -> Result<bool, super::BusError> {
         self.calls = self.calls.wrapping_add(1);
-        if self.calls.is_multiple_of(self.errors_every.max(1)) {
-            let e = self.maestro.errors()?;
-            if e != 0 && e != self.errors_seen && self.faults.len() < self.faults.capacity() {
-                self.faults.push((self.calls, e));
+        let at = self.started.elapsed();
+        if !self.connected {
+            if self.calls >= self.retry_at {
+                let port = self.reopen.as_mut().map(|f| f());
+                if let Some(Ok(p)) = port {
+                    self.maestro.port = p;
+                    // Its limits again, before any target: the board may
+                    // have lost power with the cable.
+                    if self.maestro.start(&self.setups).is_ok() {
+                        self.connected = true;
+                        self.note(MaestroEvent::PortBack { at });
+                    }
+                }
+                if !self.connected {
+                    self.backoff = (self.backoff * 2).min(20);
+                    self.retry_at = self.calls + self.backoff;
+                }
             }
-            self.errors_seen = e;
+            return Ok(false);
+        }
+        if self.calls.is_multiple_of(self.errors_every.max(1)) {
+            match self.maestro.errors() {
+                Ok(e) => {
+                    if self.silent {
+                        self.silent = false;
+                        self.note(MaestroEvent::Answers { at });
+                    }
+                    if e != 0 && e != self.errors_seen {
+                        self.note(MaestroEvent::Errors { at, bits: e });
+                    }
+                    self.errors_seen = e;
+                }
+                // No answer to Get Errors: the targets may still be arriving
+                // (the board only listens); report it once.
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    if !self.silent {
+                        self.silent = true;
+                        self.note(MaestroEvent::Silent { at });
+                    }
+                }
+                Err(e) => self.lost(e)?,
+            }
         }
         Ok(false)
     }
 
     fn torque(&mut self, on: bool) -> Result<(), super::BusError> {
-        if !on {
+        if !on && self.connected {
             // Target 0 stops the pulses: a hobby servo then goes limp.
             self.targets.fill(0);
             self.maestro.write_targets(&self.targets)?;
@@ -406,14 +503,38 @@ impl<P: std::io::Read + std::io::Write + Send> super::Bus for MaestroBus<P> {
     }
 
     fn faults(&mut self) -> Vec<String> {
-        self.faults
+        self.events
             .iter()
-            .map(|&(call, bits)| {
-                let names: Vec<&str> = error_names(bits).collect();
-                format!(
-                    "Maestro reported errors 0x{bits:04x} ({}) at poll {call}",
-                    names.join(", ")
-                )
+            .map(|e| match *e {
+                MaestroEvent::Errors { at, bits } => {
+                    let names: Vec<&str> = error_names(bits).collect();
+                    format!(
+                        "Maestro reported errors 0x{bits:04x} ({}) at {:.2} s",
+                        names.join(", "),
+                        at.as_secs_f64()
+                    )
+                }
+                MaestroEvent::Silent { at } => {
+                    format!(
+                        "Maestro stopped answering Get Errors at {:.2} s",
+                        at.as_secs_f64()
+                    )
+                }
+                MaestroEvent::Answers { at } => {
+                    format!("Maestro answers again since {:.2} s", at.as_secs_f64())
+                }
+                MaestroEvent::PortLost { at } => {
+                    format!(
+                        "the port stopped working at {:.2} s (unplugged?); retrying",
+                        at.as_secs_f64()
+                    )
+                }
+                MaestroEvent::PortBack { at } => {
+                    format!(
+                        "the port works again since {:.2} s; limits set again",
+                        at.as_secs_f64()
+                    )
+                }
             })
             .collect()
     }
