@@ -628,3 +628,79 @@ fn a_maestro_that_stops_answering_get_errors_is_reported_once() {
         "{targets:?}"
     );
 }
+
+#[test]
+fn an_rmd_motor_that_stops_answering_is_reported_once_and_the_others_run() {
+    use animatron_sim::can::bus::CanBus;
+    use animatron_sim::can::rmd::RmdMotor;
+    use animatron_sim::can::socket::CanSocketServer;
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let rig = Rig::load("config/rigs/rmd-neck.toml".as_ref()).unwrap();
+    let mut can = CanBus::new(1_000_000);
+    for id in 1..=3 {
+        can.add(Box::new(RmdMotor::new(id, 0)));
+    }
+    let (server, fd) = CanSocketServer::start(can).unwrap();
+    {
+        let now = server.clock().now();
+        let mut bus = server.bus().lock().unwrap();
+        bus.faults.push(Fault::new(
+            Some(2),
+            now + 300_000_000,
+            now + 600_000_000,
+            FaultKind::Mute,
+        ));
+    }
+    let port = animatron::bus::can::SocketCan::from_fd(fd);
+    let backend =
+        animatron::bus::rmd::RmdBus::new(animatron::bus::rmd::Rmd::new(port, 1_000_000), 500);
+    let mut seq = FapSequence::new("turn", 25.0);
+    for k in 0..30u32 {
+        let mut f = FapFrame::new(k);
+        f.set(49, (30_000.0 * (k as f64 * 0.3).sin()) as i32);
+        seq.frames.push(f);
+    }
+    let sampler = Arc::new(Sampler::new(&Timeline::from_fap(seq), &rig.params));
+    let options = RunOptions {
+        realtime: true,
+        ..RunOptions::default()
+    };
+    let report = animatron::control::run(
+        &rig,
+        Input::Timeline(sampler),
+        vec![backend],
+        vec![clock::monotonic()],
+        RunControl::new(),
+        &options,
+        |_| {},
+    )
+    .unwrap();
+    let b = &report.buses[0];
+    assert_eq!(b.ended, "end of input", "{:?}", b.faults);
+    assert_eq!(
+        count(&b.faults, "RMD motor 2 stopped answering"),
+        1,
+        "{:?}",
+        b.faults
+    );
+    assert_eq!(
+        count(&b.faults, "RMD motor 2 answers again"),
+        1,
+        "{:?}",
+        b.faults
+    );
+    assert_eq!(b.faults.len(), 2, "{:?}", b.faults);
+    // The pan motor (1) kept reporting its angle while motor 2 was silent.
+    let pan = &report.channels[0];
+    let missing = pan
+        .series
+        .achieved
+        .iter()
+        .skip(2)
+        .filter(|v| v.is_nan())
+        .count();
+    assert!(
+        missing <= pan.series.achieved.len() / 10,
+        "pan: {missing} ticks without feedback"
+    );
+}

@@ -294,11 +294,15 @@ impl Dynamixel {
             match self.client.read_status_response_deadline(deadline) {
                 Ok(st) => {
                     let p = st.parameters();
-                    break (st.packet_id() == id && p.len() >= 3).then(|| Found {
-                        id,
-                        model: u16::from_le_bytes([p[0], p[1]]),
-                        firmware: p[2],
-                    });
+                    // Anything else is a late reply to an earlier request:
+                    // read on for ours.
+                    if st.packet_id() == id && p.len() == 3 {
+                        break Some(Found {
+                            id,
+                            model: u16::from_le_bytes([p[0], p[1]]),
+                            firmware: p[2],
+                        });
+                    }
                 }
                 Err(e) if early_timeout(&e, deadline) => nap(deadline),
                 Err(_) => break None,
@@ -512,7 +516,7 @@ impl Dynamixel {
                     let id = st.packet_id();
                     let p = st.parameters();
                     let alert = st.alert();
-                    if p.len() < FEEDBACK_LEN as usize {
+                    if p.len() != FEEDBACK_LEN as usize {
                         continue;
                     }
                     let fb = Feedback {
@@ -596,14 +600,17 @@ impl Dynamixel {
                 match self.client.read_status_response_deadline(deadline) {
                     Ok(st) => {
                         let p = st.parameters();
-                        if st.packet_id() == id && p.len() >= 7 {
+                        // Exactly the 7 bytes asked for: a late Sync Read
+                        // reply from the same servo carries 10.
+                        if st.packet_id() == id && p.len() == 7 {
                             self.slots[i].hardware_error = p[6];
                             self.slots[i].alert = false;
                             // Torque off without an error: nobody but a power
                             // dip turns it off.
                             reset = p[0] == 0 && p[6] == 0;
+                            break;
                         }
-                        break;
+                        // A late reply to an earlier request: read on.
                     }
                     Err(e) if early_timeout(&e, deadline) => nap(deadline),
                     Err(_) => break,

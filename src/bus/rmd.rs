@@ -340,6 +340,11 @@ impl<P: super::can::CanPort> Rmd<P> {
         *self.feedback.get(i)?
     }
 
+    /// The id of motor `i` (rig order).
+    pub fn motor_id(&self, i: usize) -> u8 {
+        self.motors.get(i).map_or(0, |m| m.id)
+    }
+
     pub fn misses(&self, i: usize) -> u32 {
         self.misses.get(i).copied().unwrap_or(0)
     }
@@ -357,6 +362,11 @@ pub struct RmdBus<P: super::can::CanPort> {
     pub margin: f64,
     angles: Vec<i32>,
     faults: Vec<String>,
+    started: std::time::Instant,
+    answering: Vec<bool>,
+    streak: Vec<u32>,
+    /// (motor, came back, when), preallocated so a tick notes one without allocating.
+    events: Vec<(u8, bool, std::time::Duration)>,
 }
 
 impl<P: super::can::CanPort> RmdBus<P> {
@@ -367,6 +377,10 @@ impl<P: super::can::CanPort> RmdBus<P> {
             margin: 1.25,
             angles: Vec::new(),
             faults: Vec::new(),
+            started: std::time::Instant::now(),
+            answering: Vec::new(),
+            streak: Vec::new(),
+            events: Vec::with_capacity(64),
         }
     }
 }
@@ -389,12 +403,15 @@ impl<P: super::can::CanPort> super::Bus for RmdBus<P> {
             })
             .collect();
         let missing = self.rmd.start(&motors)?;
-        for id in missing {
+        for id in &missing {
             self.faults.push(format!(
                 "RMD motor {id} did not answer at start; the others run without it"
             ));
         }
         self.angles = vec![0; channels.len()];
+        self.started = std::time::Instant::now();
+        self.answering = motors.iter().map(|m| !missing.contains(&m.id)).collect();
+        self.streak = vec![0; channels.len()];
         for (i, p) in present.iter_mut().enumerate() {
             *p = self
                 .rmd
@@ -414,11 +431,36 @@ impl<P: super::can::CanPort> super::Bus for RmdBus<P> {
 
     fn read(&mut self, present: &mut [f64]) -> Result<bool, super::BusError> {
         // The 0xA4 replies of this tick's write are the feedback.
+        let at = self.started.elapsed();
+        if self.answering.len() < present.len() {
+            self.answering.resize(present.len(), true);
+            self.streak.resize(present.len(), 0);
+        }
         for (i, p) in present.iter_mut().enumerate() {
+            let misses = self.rmd.misses(i);
             *p = match self.rmd.feedback(i) {
-                Some(f) if self.rmd.misses(i) == 0 => f.angle_centideg as f64,
+                Some(f) if misses == 0 => f.angle_centideg as f64,
                 _ => f64::NAN,
             };
+            // Gone after three silent ticks, back after ten good ones, so a
+            // flapping motor is one fault.
+            self.streak[i] = if misses == 0 {
+                self.streak[i].saturating_add(1)
+            } else {
+                0
+            };
+            let answering = if self.answering[i] {
+                misses < 3
+            } else {
+                self.streak[i] >= 10
+            };
+            if answering != self.answering[i] {
+                self.answering[i] = answering;
+                let id = self.rmd.motor_id(i);
+                if self.events.len() < self.events.capacity() {
+                    self.events.push((id, answering, at));
+                }
+            }
         }
         Ok(true)
     }
@@ -431,6 +473,20 @@ impl<P: super::can::CanPort> super::Bus for RmdBus<P> {
     }
 
     fn faults(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.faults)
+        let mut out = std::mem::take(&mut self.faults);
+        for &(id, back, at) in &self.events {
+            out.push(if back {
+                format!(
+                    "RMD motor {id} answers again since {:.2} s",
+                    at.as_secs_f64()
+                )
+            } else {
+                format!(
+                    "RMD motor {id} stopped answering at {:.2} s",
+                    at.as_secs_f64()
+                )
+            });
+        }
+        out
     }
 }
