@@ -10,13 +10,11 @@ use std::any::Any;
 use std::io::Write;
 use std::path::Path;
 
-use animatron_sim::can::bus::CanBus;
-use animatron_sim::can::rmd::RmdMotor;
+use animatron_sim::PtyServer;
 use animatron_sim::can::slcan::Slcan as SimSlcan;
 use animatron_sim::can::socket::CanSocketServer;
 use animatron_sim::capture::Recorder;
-use animatron_sim::maestro::{Maestro as SimMaestro, MaestroModel};
-use animatron_sim::{DxlBus, Model, PtyServer};
+use animatron_sim::maestro::MaestroModel;
 
 use super::can::{Slcan, SocketCan};
 use super::dynamixel::{Dynamixel, DynamixelBus, Timing};
@@ -66,7 +64,7 @@ pub fn board_for(rig: &Rig, bus: &BusConfig) -> Board {
 }
 
 /// The RMD communication-loss timeout: the rig's input watchdog.
-fn watchdog_ms(rig: &Rig) -> u32 {
+pub(crate) fn watchdog_ms(rig: &Rig) -> u32 {
     rig.safety
         .watchdog
         .as_millis()
@@ -95,11 +93,22 @@ fn framing(bus: &BusConfig) -> Framing {
     }
 }
 
-/// Where an emulated device rests before the run: part of the way from
-/// neutral towards its lower limit, like a face that slumped when powered
-/// off, so a run shows the ramp from the present position.
-fn rest(rig: &Rig, i: usize) -> f64 {
-    super::sim::rest_position(rig, i)
+/// Serve `device` on a new pty, recording its traffic to `sink`; the
+/// server stays in `keep` and the pty's path is returned.
+fn serve<D: animatron_sim::Device + 'static>(
+    bus: &BusConfig,
+    device: D,
+    sink: Option<Box<dyn Write + Send>>,
+    keep: &mut Vec<Box<dyn Any>>,
+) -> Result<String, BusError> {
+    let mut rec = Recorder::new(device);
+    if let Some(s) = sink {
+        rec = rec.with_sink(s);
+    }
+    let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
+    let path = server.path().display().to_string();
+    keep.push(Box::new(server));
+    Ok(path)
 }
 
 /// Attach every bus of `rig`. With `record`, each serial bus writes its
@@ -117,140 +126,75 @@ pub fn attach(
         _keep: Vec::new(),
     };
     for (bi, bus) in rig.buses.iter().enumerate() {
-        let n = bus.channels.len();
         let sink = record(bi);
-        match (bus.kind, target) {
-            (BusKind::Dynamixel, _) => {
-                let path = match target {
-                    Target::Hardware => bus
-                        .port
+        if bus.kind == BusKind::RmdSocketcan {
+            let (backend, described) = match target {
+                Target::Hardware => {
+                    let iface = bus
+                        .interface
                         .clone()
-                        .ok_or_else(|| err(bus, "a dynamixel bus needs `port`"))?,
-                    Target::Emulated => {
-                        let mut emu = DxlBus::new(bus.baud);
-                        for &i in &bus.channels {
-                            let c = &rig.channels[i];
-                            let model = Model::from_name(c.model.name).unwrap_or(Model::Xl330M288);
-                            emu.add(model, c.id as u8, rest(rig, i).round() as i32);
-                        }
-                        let mut rec = Recorder::new(emu);
-                        if let Some(s) = sink {
-                            rec = rec.with_sink(s);
-                        }
-                        let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
-                        let p = server.path().display().to_string();
-                        a._keep.push(Box::new(server));
-                        p
+                        .or(bus.port.clone())
+                        .unwrap_or_else(|| "can0".into());
+                    let port =
+                        SocketCan::open(&iface).map_err(|e| err(bus, format!("{iface}: {e}")))?;
+                    (
+                        port,
+                        format!(
+                            "bus `{}`: RMD on SocketCAN {iface} at {} bit/s",
+                            bus.name, bus.bitrate
+                        ),
+                    )
+                }
+                Target::Emulated => {
+                    let mut can = super::sim::emulated_can(rig, bi);
+                    if let Some(s) = sink {
+                        can.set_candump_sink(bus.interface.as_deref().unwrap_or("can0"), s);
                     }
-                };
-                let timing = Timing {
-                    return_delay: (bus.return_delay_us / 2).min(254) as u8,
-                    ..Timing::default()
-                };
-                let dxl = Dynamixel::open(Path::new(&path), bus.baud, n, timing)
-                    .map_err(|e| err(bus, e))?;
-                a.backends.push(Box::new(DynamixelBus::new(dxl)));
-                a.described.push(format!(
-                    "bus `{}`: Dynamixel on {path} at {} baud",
-                    bus.name, bus.baud
-                ));
-            }
-            (BusKind::Maestro, _) => {
-                let board = board_for(rig, bus);
-                let path = match target {
-                    Target::Hardware => bus
-                        .port
-                        .clone()
-                        .ok_or_else(|| err(bus, "a maestro bus needs `port`"))?,
-                    Target::Emulated => {
-                        let model = emulated_board(board);
-                        // The board powers up at each channel's configured home.
-                        let mut home = vec![0u16; board.channels() as usize];
-                        for &i in &bus.channels {
-                            let c = &rig.channels[i];
-                            if let Some(h) = home.get_mut(c.id as usize) {
-                                *h = c.home.round().clamp(0.0, 16383.0) as u16;
-                            }
-                        }
-                        let mut rec =
-                            Recorder::new(SimMaestro::new(model, bus.baud, bus.device, &home));
-                        if let Some(s) = sink {
-                            rec = rec.with_sink(s);
-                        }
-                        let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
-                        let p = server.path().display().to_string();
-                        a._keep.push(Box::new(server));
-                        p
-                    }
-                };
-                let m =
-                    Maestro::open(&path, bus.baud, board, framing(bus)).map_err(|e| err(bus, e))?;
-                a.backends.push(Box::new(MaestroBus::new(m)));
-                a.described.push(format!(
-                    "bus `{}`: Maestro ({board:?}) on {path} at {} baud",
-                    bus.name, bus.baud
-                ));
-            }
-            (BusKind::RmdSlcan, _) => {
-                let path = match target {
-                    Target::Hardware => bus
-                        .port
-                        .clone()
-                        .ok_or_else(|| err(bus, "an rmd-slcan bus needs `port`"))?,
-                    Target::Emulated => {
-                        let can = rmd_bus(rig, bus, None);
-                        let mut rec = Recorder::new(SimSlcan::new(can, bus.baud));
-                        if let Some(s) = sink {
-                            rec = rec.with_sink(s);
-                        }
-                        let server = PtyServer::start(rec, None).map_err(|e| err(bus, e))?;
-                        let p = server.path().display().to_string();
-                        a._keep.push(Box::new(server));
-                        p
-                    }
-                };
-                let port = Slcan::open(&path, bus.bitrate).map_err(|e| err(bus, e))?;
-                a.backends.push(Box::new(RmdBus::new(
-                    Rmd::new(port, bus.bitrate),
-                    watchdog_ms(rig),
-                )));
-                a.described.push(format!(
-                    "bus `{}`: RMD over SLCAN on {path} at {} bit/s",
-                    bus.name, bus.bitrate
-                ));
-            }
-            (BusKind::RmdSocketcan, Target::Hardware) => {
-                let iface = bus
-                    .interface
-                    .clone()
-                    .or(bus.port.clone())
-                    .unwrap_or_else(|| "can0".into());
-                let port =
-                    SocketCan::open(&iface).map_err(|e| err(bus, format!("{iface}: {e}")))?;
-                a.backends.push(Box::new(RmdBus::new(
-                    Rmd::new(port, bus.bitrate),
-                    watchdog_ms(rig),
-                )));
-                a.described.push(format!(
-                    "bus `{}`: RMD on SocketCAN {iface} at {} bit/s",
-                    bus.name, bus.bitrate
-                ));
-            }
-            (BusKind::RmdSocketcan, Target::Emulated) => {
-                let can = rmd_bus(rig, bus, sink);
-                let (server, fd) = CanSocketServer::start(can).map_err(|e| err(bus, e))?;
-                a._keep.push(Box::new(server));
-                let port = SocketCan::from_fd(fd);
-                a.backends.push(Box::new(RmdBus::new(
-                    Rmd::new(port, bus.bitrate),
-                    watchdog_ms(rig),
-                )));
-                a.described.push(format!(
-                    "bus `{}`: RMD on a SocketCAN socket pair (emulated, {} bit/s)",
-                    bus.name, bus.bitrate
-                ));
-            }
+                    let (server, fd) = CanSocketServer::start(can).map_err(|e| err(bus, e))?;
+                    a._keep.push(Box::new(server));
+                    (
+                        SocketCan::from_fd(fd),
+                        format!(
+                            "bus `{}`: RMD on a SocketCAN socket pair (emulated, {} bit/s)",
+                            bus.name, bus.bitrate
+                        ),
+                    )
+                }
+            };
+            a.backends.push(Box::new(RmdBus::new(
+                Rmd::new(backend, bus.bitrate),
+                watchdog_ms(rig),
+            )));
+            a.described.push(described);
+            continue;
         }
+        // Serial buses: the rig's port, or a pty with the emulator behind it.
+        let path = match target {
+            Target::Hardware => bus
+                .port
+                .clone()
+                .ok_or_else(|| err(bus, format!("a {} bus needs `port`", bus.kind)))?,
+            Target::Emulated => match bus.kind {
+                BusKind::Dynamixel => {
+                    serve(bus, super::sim::emulated_dxl(rig, bi), sink, &mut a._keep)?
+                }
+                BusKind::Maestro => serve(
+                    bus,
+                    super::sim::emulated_maestro(rig, bi).0,
+                    sink,
+                    &mut a._keep,
+                )?,
+                _ => serve(
+                    bus,
+                    SimSlcan::new(super::sim::emulated_can(rig, bi), bus.baud),
+                    sink,
+                    &mut a._keep,
+                )?,
+            },
+        };
+        let (backend, described) = open_serial(rig, bus, &path)?;
+        a.backends.push(backend);
+        a.described.push(described);
     }
     Ok(a)
 }
@@ -318,20 +262,4 @@ pub fn open_serial(
         }
         BusKind::RmdSocketcan => return Err(err(bus, "an rmd-socketcan bus has no serial port")),
     })
-}
-
-/// A simulated CAN bus with one RMD motor per channel of `bus`.
-fn rmd_bus(rig: &Rig, bus: &BusConfig, candump: Option<Box<dyn Write + Send>>) -> CanBus {
-    let mut can = CanBus::new(bus.bitrate);
-    for &i in &bus.channels {
-        let c = &rig.channels[i];
-        can.add(Box::new(RmdMotor::new(
-            c.id as u8,
-            rest(rig, i).round() as i64,
-        )));
-    }
-    if let Some(s) = candump {
-        can.set_candump_sink(bus.interface.as_deref().unwrap_or("can0"), s);
-    }
-    can
 }

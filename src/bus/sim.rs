@@ -92,6 +92,37 @@ impl<D: animatron_sim::Device> animatron_sim::Device for Shared<D> {
     }
 }
 
+/// The emulated Maestro for bus `bus` of `rig`: the board [`super::hw::board_for`]
+/// picks, each channel powered up at its configured home.
+pub fn emulated_maestro(rig: &Rig, bus: usize) -> (MaestroEmu, super::maestro::Board) {
+    let b = &rig.buses[bus];
+    let board = super::hw::board_for(rig, b);
+    let model = super::hw::emulated_board(board);
+    let mut home = vec![0u16; model.channels()];
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        if let Some(h) = home.get_mut(c.id as usize) {
+            *h = c.home.round().clamp(0.0, 16383.0) as u16;
+        }
+    }
+    (MaestroEmu::new(model, b.baud, b.device, &home), board)
+}
+
+/// An emulated CAN bus with one RMD motor per channel of bus `bus`, each at
+/// its [`rest_position`].
+pub fn emulated_can(rig: &Rig, bus: usize) -> CanBus {
+    let b = &rig.buses[bus];
+    let mut can = CanBus::new(b.bitrate);
+    for &i in &b.channels {
+        let c = &rig.channels[i];
+        can.add(Box::new(RmdMotor::new(
+            c.id as u8,
+            rest_position(rig, i).round() as i64,
+        )));
+    }
+    can
+}
+
 /// The link a simulated Maestro runs over.
 pub type SimMaestroLink<C> = ByteLink<Recorder<MaestroEmu>, C>;
 
@@ -108,16 +139,8 @@ pub fn maestro<C: Clock>(
     if b.kind != BusKind::Maestro {
         return Err(BusError::Unsupported("not a Maestro bus"));
     }
-    let board = super::hw::board_for(rig, b);
-    let model = super::hw::emulated_board(board);
-    let mut home = vec![0u16; model.channels()];
-    for &i in &b.channels {
-        let c = &rig.channels[i];
-        if let Some(h) = home.get_mut(c.id as usize) {
-            *h = c.home.round().clamp(0.0, 16383.0) as u16;
-        }
-    }
-    let mut rec = Recorder::new(MaestroEmu::new(model, b.baud, b.device, &home));
+    let (emu, board) = emulated_maestro(rig, bus);
+    let mut rec = Recorder::new(emu);
     if let Some(sink) = record {
         rec = rec.with_sink(sink);
     }
@@ -174,14 +197,7 @@ pub fn rmd<C: Clock>(
     if !b.kind.is_can() {
         return Err(BusError::Unsupported("not an RMD bus"));
     }
-    let mut can = CanBus::new(b.bitrate);
-    for &i in &b.channels {
-        let c = &rig.channels[i];
-        can.add(Box::new(RmdMotor::new(
-            c.id as u8,
-            rest_position(rig, i).round() as i64,
-        )));
-    }
+    let can = emulated_can(rig, bus);
     let serial = if b.kind == BusKind::RmdSlcan {
         b.baud
     } else {
@@ -193,10 +209,8 @@ pub fn rmd<C: Clock>(
     }
     let mut port = Slcan::start(ByteLink::new(rec, clock), b.bitrate)?;
     port.serial_baud = serial;
-    let watchdog = rig
-        .safety
-        .watchdog
-        .as_millis()
-        .clamp(1, u128::from(u32::MAX)) as u32;
-    Ok(RmdBus::new(Rmd::new(port, b.bitrate), watchdog))
+    Ok(RmdBus::new(
+        Rmd::new(port, b.bitrate),
+        super::hw::watchdog_ms(rig),
+    ))
 }
