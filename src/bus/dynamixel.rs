@@ -575,50 +575,48 @@ impl Dynamixel {
     /// [`Self::read_hardware_errors`] for servo `i` alone: one short
     /// exchange, so a bus can check one servo per tick without overrunning.
     pub fn read_hardware_error(&mut self, i: usize) {
-        {
-            if i >= self.slots.len() || self.slots[i].misses >= 3 {
-                return;
-            }
-            let id = self.slots[i].setup.id;
-            // Torque Enable (64) through Hardware Error Status (70) in one
-            // read: an error latched, or torque found off though we turned
-            // it on (the servo browned out and came back with defaults).
-            let deadline =
-                Instant::now() + wire_time(14 + status_len(7), self.baud) + self.timing.margin;
-            let ok = self
-                .client
-                .write_instruction(id, instruction_id::READ, 4, |b| {
-                    b[0..2].copy_from_slice(&addr::TORQUE_ENABLE.to_le_bytes());
-                    b[2..4].copy_from_slice(&7u16.to_le_bytes());
-                })
-                .is_ok();
-            if !ok {
-                return;
-            }
-            let mut reset = false;
-            loop {
-                match self.client.read_status_response_deadline(deadline) {
-                    Ok(st) => {
-                        let p = st.parameters();
-                        // Exactly the 7 bytes asked for: a late Sync Read
-                        // reply from the same servo carries 10.
-                        if st.packet_id() == id && p.len() == 7 {
-                            self.slots[i].hardware_error = p[6];
-                            self.slots[i].alert = false;
-                            // Torque off without an error: nobody but a power
-                            // dip turns it off.
-                            reset = p[0] == 0 && p[6] == 0;
-                            break;
-                        }
-                        // A late reply to an earlier request: read on.
+        if i >= self.slots.len() || self.slots[i].misses >= 3 {
+            return;
+        }
+        let id = self.slots[i].setup.id;
+        // Torque Enable (64) through Hardware Error Status (70) in one
+        // read: an error latched, or torque found off though we turned
+        // it on (the servo browned out and came back with defaults).
+        let deadline =
+            Instant::now() + wire_time(14 + status_len(7), self.baud) + self.timing.margin;
+        let ok = self
+            .client
+            .write_instruction(id, instruction_id::READ, 4, |b| {
+                b[0..2].copy_from_slice(&addr::TORQUE_ENABLE.to_le_bytes());
+                b[2..4].copy_from_slice(&7u16.to_le_bytes());
+            })
+            .is_ok();
+        if !ok {
+            return;
+        }
+        let mut reset = false;
+        loop {
+            match self.client.read_status_response_deadline(deadline) {
+                Ok(st) => {
+                    let p = st.parameters();
+                    // Exactly the 7 bytes asked for: a late Sync Read
+                    // reply from the same servo carries 10.
+                    if st.packet_id() == id && p.len() == 7 {
+                        self.slots[i].hardware_error = p[6];
+                        self.slots[i].alert = false;
+                        // Torque off without an error: nobody but a power
+                        // dip turns it off.
+                        reset = p[0] == 0 && p[6] == 0;
+                        break;
                     }
-                    Err(e) if early_timeout(&e, deadline) => nap(deadline),
-                    Err(_) => break,
+                    // A late reply to an earlier request: read on.
                 }
+                Err(e) if early_timeout(&e, deadline) => nap(deadline),
+                Err(_) => break,
             }
-            if reset && self.setup_servo(i).is_ok() {
-                self.slots[i].resets += 1;
-            }
+        }
+        if reset && self.setup_servo(i).is_ok() {
+            self.slots[i].resets += 1;
         }
     }
 
@@ -651,16 +649,21 @@ impl Dynamixel {
     /// Torque on or off for every answering servo (a broadcast would also
     /// reach servos the rig does not own).
     pub fn torque(&mut self, on: bool) -> Result<(), DxlError> {
-        let ids: Vec<u8> = self
-            .slots
-            .iter()
-            .filter(|s| s.misses < 3)
-            .map(|s| s.setup.id)
-            .collect();
-        for id in ids {
-            self.write_u8(id, addr::TORQUE_ENABLE, u8::from(on), "torque")?;
+        // Each servo tried even when one fails, so a stop never leaves the
+        // rest of the face torqued because one servo is gone.
+        let mut first = Ok(());
+        for i in 0..self.slots.len() {
+            if self.slots[i].misses >= 3 {
+                continue;
+            }
+            let id = self.slots[i].setup.id;
+            if let Err(e) = self.write_u8(id, addr::TORQUE_ENABLE, u8::from(on), "torque")
+                && first.is_ok()
+            {
+                first = Err(e);
+            }
         }
-        Ok(())
+        first
     }
 
     /// Reboot one servo, the only way out of a hardware-error shutdown. Only
