@@ -53,3 +53,20 @@ impl RunClock for RealClock {
 impl RunClock for SimClock {
     const KIND: ClockKind = ClockKind::Simulated;
 }
+
+/// The wall-clock time (ns since the Unix epoch) of `clock`'s zero: what
+/// turns the loop's times into times another process or machine can
+/// compare (a show's cues, captures of several figures). Read once; the
+/// two clocks are read back to back, so it is good to a microsecond.
+pub fn wall_epoch(clock: &RealClock) -> Nanos {
+    let mono = clock.now();
+    let wall = wall_now();
+    wall.saturating_sub(mono)
+}
+
+/// The wall clock now, ns since the Unix epoch (0 before 1970).
+pub fn wall_now() -> Nanos {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as Nanos)
+}

@@ -11,19 +11,29 @@ pub const FIFO_PRIORITY: i32 = 80;
 /// Make the calling thread a real-time thread. Returns what was granted, or
 /// a warning saying what was not and why.
 pub fn make_realtime() -> Result<i32, String> {
+    make_realtime_at(FIFO_PRIORITY)
+}
+
+/// The priority of a live face's composer thread: below the bus threads
+/// (it must never delay a tick), above everything else, since the value
+/// each tick sends is computed there ahead of it.
+pub const COMPOSER_PRIORITY: i32 = 70;
+
+/// [`make_realtime`] at `priority`.
+pub fn make_realtime_at(priority: i32) -> Result<i32, String> {
     // SAFETY: prctl with PR_SET_TIMERSLACK takes a plain integer and
     // touches only the calling thread.
     unsafe {
         libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0);
     }
     let param = libc::sched_param {
-        sched_priority: FIFO_PRIORITY,
+        sched_priority: priority,
     };
     // SAFETY: pthread_self is always valid for the calling thread and
     // `param` outlives the call.
     let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
     if rc == 0 {
-        Ok(FIFO_PRIORITY)
+        Ok(priority)
     } else {
         Err(format!(
             "SCHED_FIFO refused ({}); running at normal priority, expect more jitter (grant CAP_SYS_NICE or an rtprio limit)",

@@ -283,6 +283,13 @@ pub struct RunOptions {
     pub input_name: String,
     /// One per bus (empty: real time everywhere).
     pub schedules: Vec<Schedule>,
+    /// Start the ticks on the wall-clock grid: the wall time (ns since
+    /// the Unix epoch) of the run clock's zero. Each bus's first tick then
+    /// falls on a multiple of its period since the epoch, so figures of one
+    /// show on one machine (or on machines whose clocks agree) tick at the
+    /// same instants and a cue reaches their wires on the same tick.
+    /// `None`: the first tick is at once.
+    pub wall_epoch: Option<Nanos>,
 }
 
 impl Default for RunOptions {
@@ -293,6 +300,7 @@ impl Default for RunOptions {
             series: true,
             input_name: String::from("input"),
             schedules: Vec::new(),
+            wall_epoch: None,
         }
     }
 }
@@ -398,6 +406,16 @@ pub struct BusLoop<B: Bus, C: RunClock> {
     follow_next: usize,
     skips: Vec<(u64, u64)>,
     skips_dropped: u64,
+    wall_epoch: Option<Nanos>,
+}
+
+/// From wall time `wall` (ns since the Unix epoch) to the next multiple of
+/// `period`: 0 when it is on one.
+pub fn grid_wait(wall: Nanos, period: Nanos) -> Nanos {
+    if period == 0 {
+        return 0;
+    }
+    (period - wall % period) % period
 }
 
 impl<B: Bus, C: RunClock> BusLoop<B, C> {
@@ -509,6 +527,7 @@ impl<B: Bus, C: RunClock> BusLoop<B, C> {
             events: Events::with_capacity(MAX_FAULTS),
             restarts: 0,
             schedule: options.schedules.get(bus).cloned().unwrap_or_default(),
+            wall_epoch: options.wall_epoch,
             follow_next: 0,
             skips: Vec::with_capacity(MAX_SKIPS),
             skips_dropped: 0,
@@ -538,7 +557,11 @@ impl<B: Bus, C: RunClock> BusLoop<B, C> {
             *c = ch.limiter.position;
         }
         self.backend.drain_events(&mut self.events);
-        self.start = self.clock.now();
+        let now = self.clock.now();
+        self.start = match self.wall_epoch {
+            Some(epoch) => now + grid_wait(epoch.wrapping_add(now), self.period),
+            None => now,
+        };
         self.tick = 0;
         Ok(())
     }

@@ -129,6 +129,11 @@ pub enum Prepared {
     /// hands it to its [`super::calibrate::Jogs`], and [`Composer::apply`]
     /// ignores it.
     Jog(super::Command),
+    /// A show's cues: each applied when the composer steps to its time
+    /// (seconds on the run's clock) and as if it had arrived then, so a
+    /// clip starts at its cue however early it was synthesised. A
+    /// `Neutral` drops the cues still waiting.
+    Scheduled(Vec<(f64, Prepared)>),
 }
 
 /// A layer's state in the status stream.
@@ -314,6 +319,8 @@ pub struct Composer {
     out: Vec<f64>,
     scratch: Vec<f64>,
     other: Vec<f64>,
+    /// Scheduled cues not yet due, in time order.
+    pending: Vec<(f64, Prepared)>,
 }
 
 impl Composer {
@@ -355,6 +362,7 @@ impl Composer {
             out: vec![0.0; n],
             scratch: vec![0.0; n],
             other: vec![0.0; n],
+            pending: Vec::new(),
         }
     }
 
@@ -370,6 +378,15 @@ impl Composer {
 
     /// Take a command that came at `t`.
     pub fn apply(&mut self, cmd: Prepared, t: f64) {
+        // A client's neutral also cancels a show's cues still to come (a
+        // show's own neutral cue, applied by `step`, does not).
+        if matches!(cmd, Prepared::Neutral) {
+            self.pending.clear();
+        }
+        self.apply_now(cmd, t);
+    }
+
+    fn apply_now(&mut self, cmd: Prepared, t: f64) {
         match cmd {
             Prepared::Clip {
                 slot,
@@ -419,7 +436,18 @@ impl Composer {
                 }
             }
             Prepared::Jog(_) => {}
+            Prepared::Scheduled(cues) => {
+                self.pending
+                    .extend(cues.into_iter().filter(|(at, _)| at.is_finite()));
+                // Stable: cues of one time keep the order they were given.
+                self.pending.sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
         }
+    }
+
+    /// Scheduled cues still waiting.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
     }
 
     /// The parameters a gaze direction sets: the eyes within their range,
@@ -453,6 +481,13 @@ impl Composer {
     /// step), one value per rig parameter.
     pub fn step(&mut self, t: f64) -> &[f64] {
         let t = t.max(self.last_t);
+        let due = self.pending.partition_point(|(at, _)| *at <= t);
+        if due > 0 {
+            let cues: Vec<(f64, Prepared)> = self.pending.drain(..due).collect();
+            for (at, p) in cues {
+                self.apply_now(p, at);
+            }
+        }
         let dt = t - self.last_t;
         self.last_t = t;
         let tr = self.lex.transition.command_s;
@@ -588,6 +623,46 @@ mod tests {
         assert!(mid > 0.0 && mid < 300.0, "{mid}");
         // stream_out_s 0.5 after the watchdog: back at 0 by 1.0 s.
         assert_eq!(c.step(1.01)[0], 0.0);
+    }
+
+    #[test]
+    fn a_scheduled_cue_acts_at_its_time_and_a_neutral_cancels_the_rest() {
+        let mut c = Composer::new(&params(), 10.0, 0, 0.0).without_idle();
+        let gaze = |yaw: f64| Prepared::Gaze {
+            yaw_deg: yaw,
+            pitch_deg: 0.0,
+        };
+        // Handed over at 0 s for 1 s, with a show's own neutral at 2 s and
+        // a second gaze at 3 s.
+        c.apply(
+            Prepared::Scheduled(vec![
+                (3.0, gaze(-10.0)),
+                (1.0, gaze(10.0)),
+                (2.0, Prepared::Neutral),
+            ]),
+            0.0,
+        );
+        assert_eq!(c.pending(), 3);
+        // Nothing moves before the cue (F23 is the left eye's yaw).
+        assert_eq!(c.step(0.99)[1], 0.0);
+        // The layer starts at the cue, not at the step that found it: its
+        // transition (command_s) is as far along at 1.5 s whichever step
+        // came first.
+        let mut late = Composer::new(&params(), 10.0, 0, 0.0).without_idle();
+        late.apply(Prepared::Scheduled(vec![(1.0, gaze(10.0))]), 0.0);
+        let a = c.step(1.5)[1];
+        assert_eq!(late.step(1.5)[1], a);
+        assert!(a > 0.0);
+        // The show's neutral at 2 s leaves the 3 s cue waiting.
+        c.step(2.5);
+        assert_eq!(c.pending(), 1);
+        // A client's neutral drops it.
+        c.apply(Prepared::Neutral, 2.6);
+        assert_eq!(c.pending(), 0);
+        for k in 0..100 {
+            c.step(2.6 + 0.05 * f64::from(k));
+        }
+        assert_eq!(c.step(8.0)[1], 0.0);
     }
 
     #[test]

@@ -74,6 +74,7 @@ fn captures(
     base: &Path,
     clock: ClockKind,
     opts: &PlayOptions,
+    wall_epoch: Option<u64>,
 ) -> Result<(Vec<CaptureFile>, Vec<Option<Sink>>), SessionError> {
     let mut files = Vec::new();
     let mut sinks: Vec<Option<Sink>> = Vec::new();
@@ -93,6 +94,7 @@ fn captures(
             } else {
                 "backend".into()
             },
+            wall_epoch_ns: wall_epoch,
         };
         let (file, sink) =
             CaptureFile::create(&path, &note).map_err(|e| SessionError::Output(e.to_string()))?;
@@ -121,6 +123,7 @@ pub fn play(rig: &Rig, timeline: &Timeline, opts: &PlayOptions) -> Result<Played
         series: true,
         input_name,
         schedules: Vec::new(),
+        wall_epoch: None,
     };
     let kind = if opts.target == Target::SimClock {
         ClockKind::Simulated
@@ -128,7 +131,7 @@ pub fn play(rig: &Rig, timeline: &Timeline, opts: &PlayOptions) -> Result<Played
         ClockKind::Real
     };
     let (files, sinks) = match &opts.record {
-        Some(base) => captures(rig, base, kind, opts)?,
+        Some(base) => captures(rig, base, kind, opts, None)?,
         None => (Vec::new(), Vec::new()),
     };
     let fail = |files: Vec<CaptureFile>, e: SessionError| {
@@ -299,6 +302,9 @@ pub fn run_live(
         series: false,
         input_name: "live".into(),
         schedules: Vec::new(),
+        // A live face ticks on the wall-clock grid, so the figures of one
+        // show tick together (see `RunOptions::wall_epoch`).
+        wall_epoch: Some(crate::control::clock::wall_epoch(clock)),
     };
     let (files, sinks) = match record {
         Some(base) => {
@@ -309,7 +315,7 @@ pub fn run_live(
                 inputs: Vec::new(),
                 progress: None,
             };
-            captures(rig, base, ClockKind::Real, &opts)?
+            captures(rig, base, ClockKind::Real, &opts, options.wall_epoch)?
         }
         None => (Vec::new(), Vec::new()),
     };

@@ -34,6 +34,11 @@ pub struct SessionNote {
     /// Which side of the wire the capture saw: `device` (an emulator) or
     /// `backend` (hardware, recorded by the controller).
     pub side: String,
+    /// The wall-clock time (ns since the Unix epoch) of the capture's
+    /// zero, for a live run: what puts the captures of several figures of
+    /// one show on one time line.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_epoch_ns: Option<u64>,
 }
 
 impl SessionNote {
@@ -325,6 +330,7 @@ mod tests {
             duration: Some(2.5),
             inputs: vec!["demo.fap".into(), "with space.bap".into()],
             side: "device".into(),
+            wall_epoch_ns: Some(1_766_500_000_123_456_789),
         };
         let line = n.line();
         assert!(line.starts_with("#! animatron-session {"), "{line}");

@@ -131,6 +131,7 @@ pub fn replay(
             .collect::<Vec<_>>()
             .join(" + "),
         schedules,
+        wall_epoch: None,
     };
     // A replay that cannot attach a bus (an adapter's set-up diverged) or
     // start one still says where its replayers diverged.
