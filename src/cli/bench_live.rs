@@ -5,10 +5,13 @@
 //!
 //! 1. latency: a jaw FAP sent, then the time until a tick writes a changed
 //!    jaw target (the tick's own clock stamp, the loop's clock), p50/p99,
-//!    over WebSocket and then over OSC (`/animatron/fap`) to the same face;
+//!    over WebSocket, over OSC (`/animatron/fap`), and over Zenoh (the JSON
+//!    command on `animatron/R/cmd`, then a binary frame on
+//!    `animatron/R/faps`) to the same face;
 //! 2. baseline: the face idle for S seconds, the ticks' lateness;
 //! 3. stream: full 68-FAP frames at 100 Hz for S seconds, the lateness and
-//!    the process's resident memory at the start, middle and end;
+//!    the process's resident memory at the start, middle and end; then the
+//!    same stream as binary frames over Zenoh, the lateness;
 //! 4. subscribers: 50 clients at 20 Hz status for min(S, 120) seconds.
 //!
 //! Real clock: reported beside the baseline, never asserted.
@@ -39,9 +42,31 @@ struct Running {
     thread: std::thread::JoinHandle<Result<Vec<BusReport>, String>>,
 }
 
+/// The figure name and loopback port a bench's serve joins Zenoh with.
+const ZENOH_NAME: &str = "bench";
+
+fn free_port() -> Result<u16, Failure> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| Failure(e.to_string()))?;
+    Ok(l.local_addr().map_err(|e| Failure(e.to_string()))?.port())
+}
+
 fn start(rig: &Rig) -> Result<Running, Failure> {
+    start_with(rig, None)
+}
+
+/// `zenoh`: the endpoint to listen on for Zenoh.
+fn start_with(rig: &Rig, zenoh: Option<&str>) -> Result<Running, Failure> {
     let (tx, rx) = std_mpsc::channel();
     let rig2 = rig.clone();
+    let zenoh = zenoh.map(|e| live::zenoh_api::ZenohOptions {
+        endpoints: live::zenoh_api::Endpoints {
+            listen: vec![e.to_string()],
+            ..Default::default()
+        },
+        name: ZENOH_NAME.into(),
+        status_hz: live::zenoh_api::DEFAULT_STATUS_HZ,
+        ros: false,
+    });
     let thread = std::thread::spawn(move || {
         let opts = ServeOptions {
             target: Target::Emulated,
@@ -51,6 +76,7 @@ fn start(rig: &Rig) -> Result<Running, Failure> {
             record: None,
             osc: Some("127.0.0.1:0".parse().expect("an address")),
             retarget: None,
+            zenoh,
         };
         live::serve(&rig2, opts, |h| {
             let _ = tx.send((
@@ -85,6 +111,18 @@ fn finish(r: Running) -> Result<Vec<BusReport>, Failure> {
         .join()
         .map_err(|_| Failure("serve panicked".into()))?
         .map_err(Failure)
+}
+
+/// A Zenoh session on loopback to the bench's serve.
+fn zenoh_client(endpoint: &str) -> Result<zenoh::Session, Failure> {
+    let e = live::zenoh_api::Endpoints {
+        connect: vec![endpoint.to_string()],
+        ..Default::default()
+    };
+    let s = live::zenoh_api::open(live::zenoh_api::session_config(&e, false)?)?;
+    // Its subscriptions reach this session before the first command.
+    std::thread::sleep(Duration::from_millis(500));
+    Ok(s)
 }
 
 fn rss_mib() -> f64 {
@@ -193,7 +231,8 @@ pub fn run(duration: Option<f64>) -> CliResult {
     ));
 
     // 1. Command to first changed target, over each transport in turn.
-    let r = start(&rig)?;
+    let zenoh_at = format!("tcp/127.0.0.1:{}", free_port()?);
+    let r = start_with(&rig, Some(&zenoh_at))?;
     let samples = ((d / 0.5) as usize).clamp(20, 400);
     let period_ms = 1000.0 / rig.buses[face].rate_hz;
     let mut ws = rt.block_on(connect(&r.addr))?;
@@ -217,9 +256,34 @@ pub fn run(duration: Option<f64>) -> CliResult {
             .map(|_| ())
             .map_err(|e| Failure(e.to_string()))
     })?;
+    let z = zenoh_client(&zenoh_at)?;
+    let cmd = format!("animatron/{ZENOH_NAME}/cmd");
+    let mut zenoh_lat = latencies(&r, face, jaw, samples, period_ms, &mut |value| {
+        let msg = json!({"type":"faps","values":{"open_jaw": value}}).to_string();
+        zenoh::Wait::wait(z.put(&cmd, msg)).map_err(|e| Failure(e.to_string()))
+    })?;
+    let faps = format!("animatron/{ZENOH_NAME}/faps");
+    let mut seq = 0u32;
+    let mut buf = Vec::new();
+    let mut frame_lat = latencies(&r, face, jaw, samples, period_ms, &mut |value| {
+        live::frames::encode(
+            live::frames::Kind::Faps,
+            seq,
+            &[(3, value as f32)],
+            &mut buf,
+        );
+        seq += 1;
+        zenoh::Wait::wait(z.put(&faps, buf.clone())).map_err(|e| Failure(e.to_string()))
+    })?;
     drop(ws);
+    let _ = zenoh::Wait::wait(z.close());
     finish(r)?;
-    for (what, lat) in [("WebSocket", &mut ws_lat), ("OSC", &mut osc_lat)] {
+    for (what, lat) in [
+        ("WebSocket", &mut ws_lat),
+        ("OSC", &mut osc_lat),
+        ("Zenoh (JSON on cmd)", &mut zenoh_lat),
+        ("Zenoh (binary frame)", &mut frame_lat),
+    ] {
         let lost = samples - lat.len();
         let (p50, p99) = (quantile(lat, 0.5), quantile(lat, 0.99));
         super::bench::figure(
@@ -287,6 +351,32 @@ pub fn run(duration: Option<f64>) -> CliResult {
             .map(|m| format!("{m:.1}"))
             .collect::<Vec<_>>()
             .join(", ")
+    ));
+
+    // 3b. The same stream as binary frames over Zenoh.
+    let zenoh_at = format!("tcp/127.0.0.1:{}", free_port()?);
+    let r = start_with(&rig, Some(&zenoh_at))?;
+    let z = zenoh_client(&zenoh_at)?;
+    let faps = format!("animatron/{ZENOH_NAME}/faps");
+    let t0 = Instant::now();
+    let mut n = 0u32;
+    let mut buf = Vec::new();
+    while t0.elapsed().as_secs_f64() < d {
+        let t = t0.elapsed().as_secs_f64();
+        let vals: Vec<(u16, f32)> = (1..=68u16)
+            .map(|k| (k, (150.0 * (t * 2.0 + f64::from(k)).sin()).round() as f32))
+            .collect();
+        live::frames::encode(live::frames::Kind::Faps, n, &vals, &mut buf);
+        zenoh::Wait::wait(z.put(&faps, buf.clone())).map_err(|e| Failure(e.to_string()))?;
+        n += 1;
+        let next = t0 + Duration::from_millis(10 * u64::from(n));
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    let _ = zenoh::Wait::wait(z.close());
+    let zstream = finish(r)?;
+    lateness("zenoh stream", &zstream);
+    super::bench::say(format!(
+        "  zenoh stream: {n} binary frames of 68 FAPs in {d} s"
     ));
 
     // 4. 50 subscribers at 20 Hz.

@@ -168,6 +168,7 @@ pub fn run(args: Args) -> StatusResult {
             record: None,
             osc: None,
             retarget: None,
+            zenoh: None,
         },
         |h| {
             print!(

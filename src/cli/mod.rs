@@ -27,6 +27,7 @@ mod report_files;
 mod scan;
 mod send;
 mod serve;
+mod show;
 mod synth;
 pub mod ui;
 mod words;
@@ -346,6 +347,41 @@ pub enum Command {
         /// config/retarget/arkit.toml)
         #[arg(long)]
         retarget: Option<PathBuf>,
+        /// Join Zenoh too: commands, frames, status and queries under
+        /// animatron/NAME/ (docs/live.md); listens on tcp/127.0.0.1:7447 unless told
+        #[arg(long)]
+        zenoh: bool,
+        /// Zenoh endpoint to listen on instead (port 0: any free one); repeatable.
+        /// Beyond loopback it needs user/password authentication in --zenoh-config
+        #[arg(long, value_name = "ENDPOINT", requires = "zenoh")]
+        zenoh_listen: Vec<String>,
+        /// The figure's name in its keys (default: the rig's name)
+        #[arg(long, value_name = "NAME", requires = "zenoh")]
+        zenoh_name: Option<String>,
+        /// Status publications a second on animatron/NAME/status
+        #[arg(long, value_name = "HZ", default_value_t = crate::live::zenoh_api::DEFAULT_STATUS_HZ, requires = "zenoh")]
+        zenoh_status_hz: f64,
+        /// Publish the status as a ROS 2 std_msgs/String (CDR), for ROS
+        /// subscribers through zenoh-bridge-ros2dds (docs/ros2.md)
+        #[arg(long, requires = "zenoh")]
+        zenoh_ros: bool,
+        #[command(flatten)]
+        zenoh_at: ZenohArgs,
+    },
+    /// Play a show: cues for several figures (each a `serve --zenoh`, on this
+    /// machine or others) started together on a shared show clock
+    Show {
+        /// The show file (TOML: figures and cues; examples/show.toml)
+        show: PathBuf,
+        /// Seconds from sending the show to its start: time for every figure
+        /// to synthesise its cues
+        #[arg(long, value_name = "S")]
+        lead: Option<f64>,
+        /// Stop every figure (an eased stop; their `serve` ends) after the last cue
+        #[arg(long)]
+        stop: bool,
+        #[command(flatten)]
+        zenoh_at: ZenohArgs,
     },
     /// Calibrate one channel from a terminal: jog it, set min, max and neutral
     /// where it is, invert it, sweep its FAP, and save into the rig file
@@ -383,9 +419,40 @@ pub enum Command {
         /// File whose first line is the token (else ANIMATRON_TOKEN)
         #[arg(long)]
         token_file: Option<PathBuf>,
+        /// Send over Zenoh instead of the WebSocket
+        #[arg(long, conflicts_with = "to")]
+        zenoh: bool,
+        /// Over Zenoh, the figure to send to (`*`: every figure that answers)
+        #[arg(long, value_name = "NAME", default_value = "*", requires = "zenoh")]
+        figure: String,
+        #[command(flatten)]
+        zenoh_at: ZenohArgs,
         #[command(subcommand)]
         what: send::What,
     },
+}
+
+/// Where a Zenoh session goes (serve, send, show).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ZenohArgs {
+    /// A Zenoh JSON5 config file (endpoints, user/password authentication,
+    /// scouting); the endpoint flags override it
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Zenoh endpoint to connect to, a router or a figure (default for send
+    /// and show: tcp/127.0.0.1:7447); repeatable
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_connect: Vec<String>,
+}
+
+impl ZenohArgs {
+    pub fn endpoints(&self, listen: Vec<String>) -> crate::live::zenoh_api::Endpoints {
+        crate::live::zenoh_api::Endpoints {
+            config: self.zenoh_config.clone(),
+            listen,
+            connect: self.zenoh_connect.clone(),
+        }
+    }
 }
 
 /// `animatron man`: the top page on stdout, or every page into a folder,
@@ -561,9 +628,21 @@ pub fn run(command: Command) -> StatusResult {
             osc,
             no_osc,
             retarget,
+            zenoh,
+            zenoh_listen,
+            zenoh_name,
+            zenoh_status_hz,
+            zenoh_ros,
+            zenoh_at,
         } => serve::run(serve::Args {
             osc: (!no_osc).then_some(osc),
             retarget,
+            zenoh: zenoh.then(|| serve::ZenohArgs {
+                endpoints: zenoh_at.endpoints(zenoh_listen),
+                name: zenoh_name,
+                status_hz: zenoh_status_hz,
+                ros: zenoh_ros,
+            }),
             rig,
             bus,
             listen,
@@ -577,8 +656,21 @@ pub fn run(command: Command) -> StatusResult {
         Command::Send {
             to,
             token_file,
+            zenoh,
+            figure,
+            zenoh_at,
             what,
-        } => done(send::run(&to, token_file.as_deref(), what)),
+        } => done(if zenoh {
+            send::run_zenoh(&figure, &zenoh_at.endpoints(Vec::new()), what)
+        } else {
+            send::run(&to, token_file.as_deref(), what)
+        }),
+        Command::Show {
+            show: file,
+            lead,
+            stop,
+            zenoh_at,
+        } => show::run(&file, lead, stop, &zenoh_at.endpoints(Vec::new())),
     }
 }
 

@@ -1,12 +1,12 @@
-//! `animatron send [--to ADDR] WHAT ...`: one message to a running `serve`,
-//! its reply printed (docs/live.md has the messages).
+//! `animatron send [--to ADDR | --zenoh [--figure R]] WHAT ...`: one message to
+//! a running `serve`, over its WebSocket or Zenoh, its reply printed (docs/live.md has the messages).
 
 use std::path::PathBuf;
 
 use serde_json::{Map, Value, json};
 
 use super::{CliResult, Failure};
-use crate::live::client;
+use crate::live::{client, zenoh_api};
 
 /// What to send.
 #[derive(clap::Subcommand, Debug)]
@@ -74,11 +74,59 @@ fn read(path: &PathBuf) -> Result<String, Failure> {
 pub fn run(to: &str, token_file: Option<&std::path::Path>, what: What) -> CliResult {
     let token = super::serve::token(token_file)?;
     let token = token.as_deref();
-    let message = match what {
-        What::Status => {
-            println!("{}", client::status(to, token)?);
-            return Ok(());
+    let Some(message) = message(what)? else {
+        println!("{}", client::status(to, token)?);
+        return Ok(());
+    };
+    let quiet = matches!(message["type"].as_str(), Some("faps" | "baps"));
+    match client::send(to, token, &message.to_string(), quiet)? {
+        Some(r) => println!("{r}"),
+        None => println!("sent"),
+    }
+    Ok(())
+}
+
+/// `send --zenoh`: the message as a query on `animatron/FIGURE/cmd` (its
+/// status on `animatron/FIGURE/query/status`), each figure's reply printed
+/// as `FIGURE: REPLY`; an error reply from any figure fails the command.
+pub fn run_zenoh(figure: &str, endpoints: &zenoh_api::Endpoints, what: What) -> CliResult {
+    zenoh_api::check_name(figure, true)?;
+    let message = message(what)?;
+    let session = zenoh_api::open(zenoh_api::session_config(endpoints, false)?)?;
+    let p = zenoh_api::prefix(figure);
+    let (key, payload) = match &message {
+        None => (format!("{p}/query/status"), None),
+        Some(m) => (format!("{p}/cmd"), Some(m.to_string())),
+    };
+    let replies = zenoh_api::ask(&session, &key, payload.as_deref(), ZENOH_WAIT)?;
+    let _ = zenoh::Wait::wait(session.close());
+    if replies.is_empty() {
+        return Err(zenoh_api::nobody(&key, endpoints).into());
+    }
+    let mut failed = Vec::new();
+    for (k, text) in &replies {
+        // animatron/NAME/cmd → NAME
+        let name = k.split('/').nth(1).unwrap_or(k);
+        println!("{name}: {text}");
+        let v: Value = serde_json::from_str(text).unwrap_or(Value::Null);
+        if v["type"] == "error" {
+            failed.push(format!("{name}: {}", v["message"].as_str().unwrap_or(text)));
         }
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure(failed.join("; ")))
+    }
+}
+
+/// How long `send --zenoh` waits for the figures' replies.
+const ZENOH_WAIT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// The JSON message `what` asks for; `None` for the status.
+fn message(what: What) -> Result<Option<Value>, Failure> {
+    let message = match what {
+        What::Status => return Ok(None),
         What::Emotion {
             word,
             intensity,
@@ -138,10 +186,5 @@ pub fn run(to: &str, token_file: Option<&std::path::Path>, what: What) -> CliRes
             serde_json::from_str::<Value>(&message).map_err(|e| Failure(format!("--json: {e}")))?
         }
     };
-    let quiet = matches!(message["type"].as_str(), Some("faps" | "baps"));
-    match client::send(to, token, &message.to_string(), quiet)? {
-        Some(r) => println!("{r}"),
-        None => println!("sent"),
-    }
-    Ok(())
+    Ok(Some(message))
 }

@@ -1,4 +1,4 @@
-//! `animatron serve --rig RIG [--bus sim] [--listen ADDR] [--token-file F]`:
+//! `animatron serve --rig RIG [--bus sim] [--listen ADDR] [--token-file F] [--zenoh]`:
 //! the live face, until a client's stop or a signal.
 
 use std::io::Write;
@@ -21,6 +21,17 @@ pub struct Args {
     /// `None`: `--no-osc`.
     pub osc: Option<String>,
     pub retarget: Option<PathBuf>,
+    /// `None`: no `--zenoh`.
+    pub zenoh: Option<ZenohArgs>,
+}
+
+/// `--zenoh` and its flags.
+pub struct ZenohArgs {
+    pub endpoints: live::zenoh_api::Endpoints,
+    /// `None`: the rig's name.
+    pub name: Option<String>,
+    pub status_hz: f64,
+    pub ros: bool,
 }
 
 /// The token from `--token-file`, else `ANIMATRON_TOKEN` (non-empty).
@@ -65,7 +76,37 @@ pub fn run(args: Args) -> StatusResult {
         }
         None => None,
     };
+    if let Some(z) = &args.zenoh {
+        if !(z.status_hz.is_finite() && (0.1..=100.0).contains(&z.status_hz)) {
+            return Err(Failure(format!(
+                "--zenoh-status-hz {}: expected 0.1 to 100 publications a second",
+                z.status_hz
+            )));
+        }
+        if let Some(n) = &z.name {
+            live::zenoh_api::check_name(n, false)?;
+        }
+        // Refused before the rig is read, as a --listen beyond loopback.
+        live::zenoh_api::session_config(&z.endpoints, true)?;
+    }
     let rig = load_rig(&args.rig)?;
+    let zenoh = match args.zenoh {
+        Some(z) => {
+            let name = z.name.unwrap_or_else(|| rig.name.clone());
+            live::zenoh_api::check_name(&name, false).map_err(|e| {
+                Failure(format!(
+                    "{e}; the rig's name is used unless --zenoh-name gives another"
+                ))
+            })?;
+            Some(live::zenoh_api::ZenohOptions {
+                endpoints: z.endpoints,
+                name,
+                status_hz: z.status_hz,
+                ros: z.ros,
+            })
+        }
+        None => None,
+    };
     if let Some(base) = &args.record {
         let outs: Vec<PathBuf> = (0..rig.buses.len())
             .map(|i| session::record::record_path(base, &rig, i))
@@ -87,6 +128,7 @@ pub fn run(args: Args) -> StatusResult {
             record: args.record.clone(),
             osc,
             retarget,
+            zenoh,
         },
         |h| {
             // Scripts and tests read the bound address from this line.
@@ -96,6 +138,9 @@ pub fn run(args: Args) -> StatusResult {
             );
             if let Some(o) = h.osc {
                 println!("OSC and VMC face tracking on udp://{o}");
+            }
+            if let Some(z) = &h.zenoh {
+                println!("{z}");
             }
             let _ = std::io::stdout().flush();
         },

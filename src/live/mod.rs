@@ -5,7 +5,7 @@
 //! `try_lock`s: no client can delay a tick.
 //!
 //! ```text
-//! WebSocket / OSC ─► Command ─► layers (idle, expression, document, stream, gaze)
+//! WebSocket / OSC / Zenoh ─► Command ─► layers (idle, expression, document, stream, gaze)
 //!                                   └─► parameter vector ─► LiveInput ─► bus loops
 //! status ◄── the loops' snapshots (targets, readings, faults, lateness)
 //! ```
@@ -16,23 +16,29 @@
 //! - [`server`]: the port: `GET /status`, the WebSocket, tokens and limits.
 //! - [`serve`]: it all put together around the session layer's live run.
 //! - [`osc`]: OSC over UDP, VMC face tracking included, into commands.
+//! - [`zenoh_api`]: the same commands and status over Zenoh, with binary
+//!   [`frames`] for streams and the figure's side of a show.
 //! - [`retarget`]: ARKit's blendshapes onto FAPs; [`filter`]: their smoothing.
 //! - [`calibrate`]: jogging a channel, and its new limits written into the
 //!   rig file (the control room's Calibrate panel, `animatron calibrate`).
 //! - [`page`]: the control room, the web page served at `/`.
 //! - [`client`]: `animatron send`.
+//! - [`show`]: a show file's figures and cues, for `animatron show`.
 
 pub mod calibrate;
 pub mod client;
 pub mod command;
 pub mod compose;
 pub mod filter;
+pub mod frames;
 pub mod osc;
 pub mod page;
 pub mod protocol;
 pub mod retarget;
 pub mod serve;
 pub mod server;
+pub mod show;
+pub mod zenoh_api;
 
 pub use command::Command;
 pub use serve::{DEFAULT_LISTEN, Handle, ServeOptions, serve};
@@ -59,6 +65,10 @@ pub enum LiveError {
     Session(#[from] crate::session::SessionError),
     #[error("{0}")]
     Synth(String),
+    /// Zenoh: a config that cannot be used, a session that cannot open, a
+    /// figure that does not answer.
+    #[error("{0}")]
+    Zenoh(String),
     /// The client side: no server, a refused upgrade, an error reply.
     #[error("{0}")]
     Client(String),

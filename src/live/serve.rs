@@ -29,6 +29,7 @@ use super::command::{Command, EmotionRef};
 use super::compose::{Composer, LayerInfo, Prepared, Slot};
 use super::server::{self, Shared};
 use crate::control::clock::{self, Clock, RealClock, SEC};
+use crate::control::run::grid_wait;
 use crate::control::{LiveInput, RunControl, StopReason, Timeline};
 use crate::rig::Rig;
 use crate::session::{self, Played, Target};
@@ -60,6 +61,8 @@ pub struct ServeOptions {
     pub osc: Option<SocketAddr>,
     /// The blendshape map for VMC tracking; `None`: the shipped ARKit map.
     pub retarget: Option<super::retarget::Retarget>,
+    /// Join Zenoh as this figure; `None`: no Zenoh.
+    pub zenoh: Option<super::zenoh_api::ZenohOptions>,
 }
 
 /// A running face, for whoever started it (the CLI, `bench live`).
@@ -73,6 +76,8 @@ pub struct Handle {
     pub commands: mpsc::Sender<Command>,
     /// The UDP address OSC is taken on, when it is.
     pub osc: Option<SocketAddr>,
+    /// The Zenoh keys and where they listen, when Zenoh is on.
+    pub zenoh: Option<String>,
 }
 
 /// Refuse to listen beyond loopback without a token (before anything is
@@ -135,6 +140,7 @@ pub fn serve(
 
     let live = LiveInput::for_rig(rig);
     let clock = clock::monotonic();
+    let wall_epoch = clock::wall_epoch(&clock);
     let layers: Arc<Mutex<Vec<LayerInfo>>> = Arc::default();
     let (tx, rx) = mpsc::channel::<Command>(QUEUE);
     let (prep_tx, prep_rx) = std_mpsc::channel::<Prepared>();
@@ -159,7 +165,11 @@ pub fn serve(
             .name("animatron-composer".into())
             .spawn({
                 let rig = rig.clone();
-                move || compose_loop(&mut c, prep_rx, &rig, &live, &clock, &layers, &done, rate)
+                move || {
+                    compose_loop(
+                        &mut c, prep_rx, &rig, &live, &clock, &layers, &done, rate, wall_epoch,
+                    )
+                }
             })
             .map_err(LiveError::Thread)?
     };
@@ -177,6 +187,18 @@ pub fn serve(
         faces_cache: Mutex::new(None),
         face_watchers: AtomicUsize::new(0),
     });
+    // Zenoh opens before anything moves: a config it refuses, or a port
+    // taken, fails the start.
+    let zenoh = match &opts.zenoh {
+        Some(z) => Some(super::zenoh_api::start(
+            z,
+            shared.clone(),
+            prep_tx.clone(),
+            wall_epoch,
+            done.clone(),
+        )?),
+        None => None,
+    };
     let faces = {
         let (shared, done) = (shared.clone(), done.clone());
         std::thread::Builder::new()
@@ -242,6 +264,7 @@ pub fn serve(
         clock: clock.clone(),
         commands: tx,
         osc: osc_addr,
+        zenoh: zenoh.as_ref().map(|z| z.description.clone()),
     };
     ready(&handle);
     drop(handle);
@@ -258,6 +281,9 @@ pub fn serve(
     let _ = network.join();
     let _ = composer.join();
     let _ = faces.join();
+    if let Some(z) = zenoh {
+        z.join();
+    }
     Ok(played?)
 }
 
@@ -289,16 +315,32 @@ fn compose_loop(
     layers: &Mutex<Vec<LayerInfo>>,
     done: &AtomicBool,
     rate_hz: f64,
+    wall_epoch: u64,
 ) {
-    let period = (SEC as f64 / rate_hz) as u64;
-    let mut next = clock.now();
+    // The fastest bus's tick grid (the loops start on it: see
+    // `RunOptions::wall_epoch`). Each step computes the face for the next
+    // tick, ahead of it, so the value a tick sends is the face
+    // at the tick's own time and a show's cue reaches the wire on the tick
+    // at or after it on every figure alike.
+    let period = ((SEC as f64 / rate_hz).round() as u64).max(1);
+    let next_tick = |now: u64| now + 1 + grid_wait(wall_epoch + now + 1, period);
+    // Woken this far ahead of each tick: a composer that wakes a few ms
+    // late on a loaded machine still has the face ready for its tick. A
+    // stream frame or command wakes it at once whenever it comes.
+    let ahead = period * 4 / 5;
+    // The bus threads report what the system refused; this one is quiet.
+    let _ = crate::control::rt::make_realtime_at(crate::control::rt::COMPOSER_PRIORITY);
     let mut published = 0u64;
     let mut jogs = Jogs::new(rig);
     let mut values: Vec<f64> = vec![0.0; rig.params.len()];
     let mut last = clock.now();
     while !done.load(Ordering::SeqCst) {
         let now = clock.now();
-        let wait = Duration::from_nanos(next.saturating_sub(now));
+        let mut wake = next_tick(now).saturating_sub(ahead);
+        if wake <= now {
+            wake += period;
+        }
+        let wait = Duration::from_nanos(wake - now);
         let mut take = |p: Prepared, now: u64| match p {
             Prepared::Jog(cmd) => {
                 let from = match &cmd {
@@ -330,18 +372,12 @@ fn compose_loop(
             }
         }
         let now = clock.now();
-        values.copy_from_slice(c.step(secs(now)));
+        values.copy_from_slice(c.step(secs(next_tick(now))));
         jogs.step(secs(now.saturating_sub(last)), |i| {
             rig.channels[i].map.eval(&values)
         });
         last = now;
         live.update_with_overrides(&values, jogs.overrides(), now);
-        if now >= next {
-            next += period;
-            if next < now {
-                next = now + period;
-            }
-        }
         // The status's layer list, ten times a second.
         if now.saturating_sub(published) >= SEC / 10 {
             published = now;

@@ -1033,3 +1033,13 @@ pub fn calibrated(
         .collect();
     (ch, changed)
 }
+
+/// A free TCP port on loopback, for a figure's Zenoh listener: tests run
+/// side by side, so never Zenoh's default 7447.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
