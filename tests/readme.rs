@@ -2,7 +2,7 @@
 //! `animatron-sim` line of its ```sh blocks, in order, from the top of the
 //! repository. A server (`serve`, `animatron-sim`) runs in the background
 //! while the lines after it talk to it, and is stopped as the README says
-//! (`send stop`) or with Ctrl-C. The two cargo lines are CI itself and the
+//! (`send stop`, `send --zenoh stop`, `show --stop`) or with Ctrl-C. The two cargo lines are CI itself and the
 //! demo test; a line with a placeholder (`FILE`, `RIG.toml`) is run by the
 //! test that has a real file for it (tests/demo.rs for `replay`).
 
@@ -157,8 +157,19 @@ fn every_shell_example_of_the_readme_runs_as_written() {
                 std::fs::write(top.join(f), &o.stdout).unwrap();
             }
             ran += 1;
-            // `send stop` is how the README ends a server: it must end, with 0.
-            if args == ["send", "stop"] {
+            // `show --stop` ends every figure it played: each must end, with 0.
+            if args.first() == Some(&"show") && args.contains(&"--stop") {
+                for mut s in servers.drain(..) {
+                    assert!(
+                        wait(&mut s, Duration::from_secs(30)).success(),
+                        "`{}` after the show's stop",
+                        s.line
+                    );
+                }
+            }
+            // `send stop` (over the WebSocket or Zenoh) is how the README
+            // ends a server: it must end, with 0.
+            if args.first() == Some(&"send") && args.last() == Some(&"stop") {
                 let mut s = servers
                     .iter()
                     .position(|b| b.line.contains(" serve "))
