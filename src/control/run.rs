@@ -407,6 +407,8 @@ pub struct BusLoop<B: Bus, C: RunClock> {
     skips: Vec<(u64, u64)>,
     skips_dropped: u64,
     wall_epoch: Option<Nanos>,
+    /// Where on the wall-clock grid this bus ticks (see `start`).
+    grid_phase: Nanos,
 }
 
 /// From wall time `wall` (ns since the Unix epoch) to the next multiple of
@@ -528,6 +530,7 @@ impl<B: Bus, C: RunClock> BusLoop<B, C> {
             restarts: 0,
             schedule: options.schedules.get(bus).cloned().unwrap_or_default(),
             wall_epoch: options.wall_epoch,
+            grid_phase: period * bus as Nanos / rig.buses.len().max(1) as Nanos,
             follow_next: 0,
             skips: Vec::with_capacity(MAX_SKIPS),
             skips_dropped: 0,
@@ -558,8 +561,19 @@ impl<B: Bus, C: RunClock> BusLoop<B, C> {
         }
         self.backend.drain_events(&mut self.events);
         let now = self.clock.now();
+        // Bus k of n ticks k/n of a period after the grid: buses ticking
+        // at one instant would spin and wait on their wires at once, and
+        // on a two-core machine that starves the threads the ticks wait
+        // for (an emulator, the composer), measured as an extra tick of
+        // command latency. Each figure of a rig staggers alike, so the
+        // figures of a show still tick together bus by bus.
         self.start = match self.wall_epoch {
-            Some(epoch) => now + grid_wait(epoch.wrapping_add(now), self.period),
+            Some(epoch) => {
+                now + grid_wait(
+                    epoch.wrapping_add(now).wrapping_sub(self.grid_phase),
+                    self.period,
+                )
+            }
             None => now,
         };
         self.tick = 0;

@@ -193,6 +193,23 @@ impl Layer {
 
     /// Evaluate at `t` into `self.value`, with `held`/`scratch` as room.
     fn step(&mut self, t: f64, transition: f64, scratch: &mut [f64], other: &mut [f64]) {
+        // A clip that has played to its end releases the layer from the
+        // instant it ended, not from the step that noticed: the release is
+        // then the same whenever the composer steps (two figures of a show
+        // release together, whatever their composers' timing).
+        if let Some(Source::Clip {
+            sampler,
+            hold_at: None,
+        }) = &self.source
+        {
+            let d = sampler.duration();
+            if t - self.t0 > d {
+                sampler.sample(d, other, scratch);
+                self.from.copy_from_slice(scratch);
+                self.t0 += d;
+                self.source = None;
+            }
+        }
         let w = ease((t - self.t0) / transition);
         match &self.source {
             Some(Source::Clip { sampler, hold_at }) => {
@@ -201,12 +218,6 @@ impl Layer {
                     at = at.min(*h);
                 }
                 sampler.sample(at, other, scratch);
-                // A clip that has played to its end releases the layer.
-                if hold_at.is_none() && at > sampler.duration() {
-                    self.from.copy_from_slice(scratch);
-                    self.t0 = t;
-                    self.source = None;
-                }
             }
             Some(Source::Constant(v)) => scratch.copy_from_slice(v),
             None => scratch.fill(0.0),
@@ -315,6 +326,17 @@ pub struct Composer {
     stream: Vec<f64>,
     stream_at: Vec<f64>,
     stream_w: Vec<f64>,
+    /// Each streamed parameter's weight as a function of time: `from` at
+    /// `since`, rising (frames coming) or falling (stale, or released).
+    /// Not integrated step by step, so a weight is the same whenever the
+    /// composer steps: a frame's first tick already carries it, however
+    /// soon after the composer's last step it came.
+    stream_from: Vec<f64>,
+    stream_since: Vec<f64>,
+    stream_rising: Vec<bool>,
+    /// How much of the take-over a frame's first tick carries, seconds
+    /// (see [`Composer::with_frame_credit`]).
+    frame_credit_s: f64,
     last_t: f64,
     out: Vec<f64>,
     scratch: Vec<f64>,
@@ -358,6 +380,10 @@ impl Composer {
             stream: vec![0.0; n],
             stream_at: vec![f64::NEG_INFINITY; n],
             stream_w: vec![0.0; n],
+            stream_from: vec![0.0; n],
+            stream_since: vec![f64::NEG_INFINITY; n],
+            stream_rising: vec![false; n],
+            frame_credit_s: 0.0,
             last_t: t,
             out: vec![0.0; n],
             scratch: vec![0.0; n],
@@ -404,16 +430,14 @@ impl Composer {
             Prepared::Faps(v) => {
                 for (n, x) in v {
                     if let Some(i) = self.fap(n) {
-                        self.stream[i] = x;
-                        self.stream_at[i] = t;
+                        self.stream_frame(i, x, t);
                     }
                 }
             }
             Prepared::Baps(v) => {
                 for (n, x) in v {
                     if let Some(&i) = self.bap_slot.get(&n) {
-                        self.stream[i] = x;
-                        self.stream_at[i] = t;
+                        self.stream_frame(i, x, t);
                     }
                 }
             }
@@ -431,8 +455,9 @@ impl Composer {
                     l.set(t, None, String::new());
                 }
                 // Streamed parameters ease back as after their watchdog.
-                for a in &mut self.stream_at {
-                    *a = f64::NEG_INFINITY;
+                for i in 0..self.stream.len() {
+                    self.stream_fall(i, t);
+                    self.stream_at[i] = f64::NEG_INFINITY;
                 }
             }
             Prepared::Jog(_) => {}
@@ -448,6 +473,47 @@ impl Composer {
     /// Scheduled cues still waiting.
     pub fn pending(&self) -> usize {
         self.pending.len()
+    }
+
+    /// A frame stands for the interval it samples: a stream taking over
+    /// starts its ease-in this long before the frame came (the bus's tick
+    /// period, for `serve`), so the tick after it already moves, however
+    /// soon after the frame that tick falls. 0 (the default): from the
+    /// frame's arrival.
+    pub fn with_frame_credit(mut self, seconds: f64) -> Self {
+        self.frame_credit_s = seconds.max(0.0);
+        self
+    }
+
+    /// Streamed parameter `i`'s weight at `t`.
+    fn stream_weight(&self, i: usize, t: f64) -> f64 {
+        let s = &self.lex.transition;
+        let since = (t - self.stream_since[i]).max(0.0);
+        if self.stream_rising[i] {
+            (self.stream_from[i] + since / s.stream_in_s).min(1.0)
+        } else {
+            (self.stream_from[i] - since / s.stream_out_s).max(0.0)
+        }
+    }
+
+    /// A frame sets parameter `i` to `x` at `t`.
+    fn stream_frame(&mut self, i: usize, x: f64, t: f64) {
+        if !self.stream_rising[i] {
+            self.stream_from[i] = self.stream_weight(i, t);
+            self.stream_since[i] = t - self.frame_credit_s;
+            self.stream_rising[i] = true;
+        }
+        self.stream[i] = x;
+        self.stream_at[i] = t;
+    }
+
+    /// Parameter `i` starts easing back at `t`.
+    fn stream_fall(&mut self, i: usize, t: f64) {
+        if self.stream_rising[i] {
+            self.stream_from[i] = self.stream_weight(i, t);
+            self.stream_since[i] = t;
+            self.stream_rising[i] = false;
+        }
     }
 
     /// The parameters a gaze direction sets: the eyes within their range,
@@ -488,7 +554,6 @@ impl Composer {
                 self.apply_now(p, at);
             }
         }
-        let dt = t - self.last_t;
         self.last_t = t;
         let tr = self.lex.transition.command_s;
         self.out.fill(0.0);
@@ -524,17 +589,15 @@ impl Composer {
         }
         // Streamed frames override the sum where they are fresh; where the
         // stream fell silent past the watchdog they hand back.
-        let s = &self.lex.transition;
         for i in 0..self.out.len() {
-            let fresh = t - self.stream_at[i] <= self.watchdog_s;
-            let w = &mut self.stream_w[i];
-            *w = if fresh {
-                (*w + dt / s.stream_in_s).min(1.0)
-            } else {
-                (*w - dt / s.stream_out_s).max(0.0)
-            };
-            if *w > 0.0 {
-                let k = ease(*w);
+            // Stale since its watchdog ran out: falling from then.
+            if self.stream_rising[i] && t - self.stream_at[i] > self.watchdog_s {
+                self.stream_fall(i, self.stream_at[i] + self.watchdog_s);
+            }
+            let w = self.stream_weight(i, t);
+            self.stream_w[i] = w;
+            if w > 0.0 {
+                let k = ease(w);
                 self.out[i] += (self.stream[i] - self.out[i]) * k;
             }
         }
@@ -663,6 +726,59 @@ mod tests {
             c.step(2.6 + 0.05 * f64::from(k));
         }
         assert_eq!(c.step(8.0)[1], 0.0);
+    }
+
+    #[test]
+    fn the_face_at_a_time_does_not_depend_on_when_the_composer_stepped() {
+        // A frame at 4 ms, a 0.3 s clip at 20 ms: one composer steps every
+        // millisecond, the other only at 10 ms ticks (and twice at 10 ms,
+        // as after a command). Their faces agree at every tick.
+        let mut seq = FapSequence::new("a", 100.0);
+        for k in 0..30 {
+            let mut f = FapFrame::new(k);
+            f.set(23, 400);
+            seq.frames.push(f);
+        }
+        let clip = Prepared::Clip {
+            slot: Slot::Expression,
+            name: "a".into(),
+            timeline: Timeline::from_fap(seq),
+            hold_at: None,
+        };
+        let make = || {
+            let mut c = Composer::new(&params(), 0.5, 0, 0.0)
+                .without_idle()
+                .with_frame_credit(0.01);
+            c.apply(Prepared::Scheduled(vec![(0.02, clip.clone())]), 0.0);
+            c
+        };
+        let (mut fine, mut coarse) = (make(), make());
+        let mut k = 0;
+        for tick in 1..=120 {
+            let t = f64::from(tick) * 0.01;
+            while f64::from(k) * 0.001 < t {
+                fine.step(f64::from(k) * 0.001);
+                k += 1;
+                if k == 4 {
+                    fine.apply(Prepared::Faps(vec![(JAW, 300.0)]), 0.004);
+                }
+            }
+            if tick == 1 {
+                coarse.step(0.0);
+                coarse.apply(Prepared::Faps(vec![(JAW, 300.0)]), 0.004);
+                coarse.step(t);
+            }
+            let a = fine.step(t).to_vec();
+            let b = coarse.step(t).to_vec();
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() < 1e-9, "at {t}: {a:?} against {b:?}");
+            }
+            if tick == 1 {
+                // The frame's first tick moves the jaw (one tick's credit):
+                // 10 + 6 ms of a 66 ms ease-in.
+                assert!(a[0] > 0.0, "{a:?}");
+            }
+        }
     }
 
     #[test]

@@ -158,7 +158,8 @@ pub fn serve(
             rig.safety.watchdog.as_secs_f64(),
             opts.seed,
             secs(clock.now()),
-        );
+        )
+        .with_frame_credit(1.0 / rate);
         let (live, clock, layers, done) =
             (live.clone(), clock.clone(), layers.clone(), done.clone());
         std::thread::Builder::new()
@@ -317,11 +318,11 @@ fn compose_loop(
     rate_hz: f64,
     wall_epoch: u64,
 ) {
-    // The fastest bus's tick grid (the loops start on it: see
-    // `RunOptions::wall_epoch`). Each step computes the face for the next
-    // tick, ahead of it, so the value a tick sends is the face
-    // at the tick's own time and a show's cue reaches the wire on the tick
-    // at or after it on every figure alike.
+    // The wall-clock grid of the fastest rate (the first bus ticks on it,
+    // the others a fraction of a period later: `RunOptions::wall_epoch`).
+    // Each step computes the face for the next grid point, ahead of it, so
+    // the value a tick sends is the face at (about) the tick's own time and
+    // a show's cue reaches the wire on the same tick on every figure.
     let period = ((SEC as f64 / rate_hz).round() as u64).max(1);
     let next_tick = |now: u64| now + 1 + grid_wait(wall_epoch + now + 1, period);
     // Woken this far ahead of each tick: a composer that wakes a few ms
