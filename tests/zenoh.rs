@@ -403,3 +403,86 @@ fn beyond_loopback_without_a_password_nothing_starts() {
         "{err}"
     );
 }
+
+/// Beyond loopback only with Zenoh's user/password authentication: a
+/// figure whose config has it (tested here on loopback, so nothing leaves
+/// the machine) takes a client that gives a known user and password, and
+/// no other.
+#[test]
+fn with_user_and_password_only_a_known_client_gets_in() {
+    let dir = common::scratch("zenoh-usrpwd");
+    let port = common::free_port();
+    std::fs::write(dir.join("users.txt"), "show:letmein\n").unwrap();
+    let figure_cfg = dir.join("figure.json5");
+    std::fs::write(
+        &figure_cfg,
+        format!(
+            r#"{{ listen: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
+                 transport: {{ auth: {{ usrpwd: {{ user: "face", password: "face-pw",
+                   dictionary_file: "{}" }} }} }} }}"#,
+            dir.join("users.txt").display()
+        ),
+    )
+    .unwrap();
+    let client_cfg = |user: &str, pw: &str| {
+        let f = dir.join(format!("client-{user}-{pw}.json5"));
+        std::fs::write(
+            &f,
+            format!(
+                r#"{{ connect: {{ endpoints: ["tcp/127.0.0.1:{port}"] }},
+                     transport: {{ auth: {{ usrpwd: {{ user: "{user}", password: "{pw}" }} }} }} }}"#
+            ),
+        )
+        .unwrap();
+        f
+    };
+    let cfg = figure_cfg.to_str().unwrap().to_string();
+    let mut f = Served::start(
+        &common::rig_path("reference-head"),
+        &[
+            "--no-osc",
+            "--zenoh",
+            "--zenoh-config",
+            &cfg,
+            "--zenoh-name",
+            "locked",
+        ],
+        None,
+        Stdio::inherit(),
+    );
+    let send = |cfg: &std::path::Path, what: &str| {
+        common::animatron(&[
+            "send",
+            "--zenoh",
+            "--zenoh-config",
+            cfg.to_str().unwrap(),
+            "--figure",
+            "locked",
+            what,
+        ])
+    };
+    let wrong = send(&client_cfg("show", "guess"), "neutral");
+    assert!(!wrong.status.success(), "a wrong password got in");
+    assert!(common::stderr(&wrong).contains("no figure answered"));
+    let anonymous = common::animatron(&[
+        "send",
+        "--zenoh",
+        "--zenoh-connect",
+        &format!("tcp/127.0.0.1:{port}"),
+        "--figure",
+        "locked",
+        "neutral",
+    ]);
+    assert!(
+        !anonymous.status.success(),
+        "a client without a password got in"
+    );
+    let ok = send(&client_cfg("show", "letmein"), "neutral");
+    assert!(ok.status.success(), "{}", common::stderr(&ok));
+    let stop = send(&client_cfg("show", "letmein"), "stop");
+    assert!(stop.status.success(), "{}", common::stderr(&stop));
+    assert!(
+        f.wait_within(Duration::from_secs(20), "after stop")
+            .success()
+    );
+}
