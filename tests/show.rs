@@ -8,13 +8,12 @@
 
 mod common;
 
-use std::process::Stdio;
 use std::time::Duration;
 
 use animatron::rig::BusKind;
 use animatron::session::record::{SessionNote, record_path};
 use common::Seen;
-use common::serve::Served;
+use common::serve::figure;
 
 /// Channel `id`'s goals on the wire, at wall times (ns since the epoch).
 fn goals(wire: &str, id: u32) -> Vec<(u64, f64)> {
@@ -55,28 +54,14 @@ fn passes(goals: &[(u64, f64)], at: u64, by: f64) -> Option<f64> {
 #[test]
 fn two_figures_play_one_show_together() {
     let dir = common::scratch("show-two-figures");
-    let rig_path = common::rig_path("reference-head");
     let rig = common::rig("reference-head");
-    let ports = [common::free_port(), common::free_port()];
     let mut figures = Vec::new();
-    for (name, port) in ["left", "right"].iter().zip(ports) {
-        let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut ports = Vec::new();
+    for name in ["left", "right"] {
         let base = dir.join(format!("{name}.cap"));
-        let served = Served::start(
-            &rig_path,
-            &[
-                "--no-osc",
-                "--zenoh",
-                "--zenoh-listen",
-                &endpoint,
-                "--zenoh-name",
-                name,
-                "--record",
-                base.to_str().unwrap(),
-            ],
-            None,
-            Stdio::inherit(),
-        );
+        let f = figure(name, &["--record", base.to_str().unwrap()]);
+        ports.push(f.endpoint.rsplit(':').next().unwrap().to_string());
+        let served = f.served;
         figures.push((served, base));
     }
     // Surprise raises the inner brows, anger lowers them; nothing idle

@@ -13,34 +13,9 @@ use std::time::{Duration, Instant};
 
 use animatron::live::frames::{self, Kind};
 use animatron::live::zenoh_api::{self, Endpoints};
-use common::serve::Served;
+use common::serve::{Served, figure};
 use serde_json::{Value, json};
 use zenoh::Wait;
-
-struct Figure {
-    served: Served,
-    endpoint: String,
-}
-
-fn figure(name: &str, extra: &[&str]) -> Figure {
-    let endpoint = format!("tcp/127.0.0.1:{}", common::free_port());
-    let mut args = vec![
-        "--no-osc",
-        "--zenoh",
-        "--zenoh-listen",
-        &endpoint,
-        "--zenoh-name",
-        name,
-    ];
-    args.extend_from_slice(extra);
-    let served = Served::start(
-        &common::rig_path("reference-head"),
-        &args,
-        None,
-        Stdio::inherit(),
-    );
-    Figure { served, endpoint }
-}
 
 fn client(endpoint: &str) -> zenoh::Session {
     let e = Endpoints {

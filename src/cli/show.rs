@@ -174,7 +174,8 @@ pub fn run(file: &Path, lead: Option<f64>, stop: bool, endpoints: &Endpoints) ->
         if control.state() != "running" {
             cancel(&session, &show);
             eprintln!("animatron: show cancelled; the figures ease to neutral");
-            return Ok(3);
+            // As a run a signal stopped: 128 + the signal (130 for Ctrl-C).
+            return Ok(control.reason().signal().map_or(1, |s| (128 + s) as u8));
         }
         while let Some(c) = show.cues.get(next) {
             let at = start + (c.at * 1e9) as u64;

@@ -90,7 +90,7 @@ impl RunControl {
         }
     }
 
-    fn reason(&self) -> StopReason {
+    pub fn reason(&self) -> StopReason {
         REASONS
             .get(self.reason.load(Ordering::SeqCst) as usize)
             .copied()

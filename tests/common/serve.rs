@@ -89,3 +89,30 @@ impl Drop for Served {
         let _ = self.child.wait();
     }
 }
+
+/// A reference head on Zenoh: `serve --zenoh --zenoh-name NAME` listening
+/// on a free loopback port (its `endpoint`), with `extra` arguments.
+pub struct Figure {
+    pub served: Served,
+    pub endpoint: String,
+}
+
+pub fn figure(name: &str, extra: &[&str]) -> Figure {
+    let endpoint = format!("tcp/127.0.0.1:{}", super::free_port());
+    let mut args = vec![
+        "--no-osc",
+        "--zenoh",
+        "--zenoh-listen",
+        &endpoint,
+        "--zenoh-name",
+        name,
+    ];
+    args.extend_from_slice(extra);
+    let served = Served::start(
+        &super::rig_path("reference-head"),
+        &args,
+        None,
+        Stdio::inherit(),
+    );
+    Figure { served, endpoint }
+}
