@@ -92,12 +92,18 @@ figure = "all"
 emotion = "anger"
 intensity = 1.0
 duration = 1.5
+
+# The show's own stop cue ends both figures (scheduled as every cue).
+[[cue]]
+at = 5.5
+figure = "all"
+command = {{ type = "stop" }}
 "#,
         ports[0], ports[1]
     );
     let file = dir.join("twins.toml");
     std::fs::write(&file, show).unwrap();
-    let out = common::animatron(&["show", file.to_str().unwrap(), "--stop"]);
+    let out = common::animatron(&["show", file.to_str().unwrap()]);
     let said = common::stdout(&out);
     eprint!("{said}");
     assert!(out.status.success(), "{said}\n{}", common::stderr(&out));
@@ -123,7 +129,7 @@ duration = 1.5
     for (served, base) in &mut figures {
         assert!(
             served
-                .wait_within(Duration::from_secs(30), "after the show's stop")
+                .wait_within(Duration::from_secs(30), "after the show's stop cue")
                 .success()
         );
         let wire = std::fs::read_to_string(record_path(base, &rig, brow.bus)).unwrap();

@@ -134,6 +134,10 @@ pub enum Prepared {
     /// clip starts at its cue however early it was synthesised. A
     /// `Neutral` drops the cues still waiting.
     Scheduled(Vec<(f64, Prepared)>),
+    /// A show's stop cue: the composer says so ([`Composer::take_stop`])
+    /// when it comes due, and `serve` eases the face to a stop. Scheduled
+    /// like any cue, so a client's neutral cancels it with the rest.
+    Stop,
 }
 
 /// A layer's state in the status stream.
@@ -343,6 +347,8 @@ pub struct Composer {
     other: Vec<f64>,
     /// Scheduled cues not yet due, in time order.
     pending: Vec<(f64, Prepared)>,
+    /// A scheduled stop came due.
+    stop_due: bool,
 }
 
 impl Composer {
@@ -389,6 +395,7 @@ impl Composer {
             scratch: vec![0.0; n],
             other: vec![0.0; n],
             pending: Vec::new(),
+            stop_due: false,
         }
     }
 
@@ -461,6 +468,7 @@ impl Composer {
                 }
             }
             Prepared::Jog(_) => {}
+            Prepared::Stop => self.stop_due = true,
             Prepared::Scheduled(cues) => {
                 self.pending
                     .extend(cues.into_iter().filter(|(at, _)| at.is_finite()));
@@ -468,6 +476,11 @@ impl Composer {
                 self.pending.sort_by(|a, b| a.0.total_cmp(&b.0));
             }
         }
+    }
+
+    /// Whether a scheduled stop has come due since the last call.
+    pub fn take_stop(&mut self) -> bool {
+        std::mem::take(&mut self.stop_due)
     }
 
     /// Scheduled cues still waiting.
@@ -719,9 +732,16 @@ mod tests {
         // The show's neutral at 2 s leaves the 3 s cue waiting.
         c.step(2.5);
         assert_eq!(c.pending(), 1);
-        // A client's neutral drops it.
+        // A client's neutral drops it, and a stop still to come.
+        c.apply(Prepared::Scheduled(vec![(5.0, Prepared::Stop)]), 2.55);
         c.apply(Prepared::Neutral, 2.6);
         assert_eq!(c.pending(), 0);
+        let mut s = Composer::new(&params(), 10.0, 0, 0.0).without_idle();
+        s.apply(Prepared::Scheduled(vec![(1.0, Prepared::Stop)]), 0.0);
+        s.step(0.9);
+        assert!(!s.take_stop());
+        s.step(1.0);
+        assert!(s.take_stop() && !s.take_stop());
         for k in 0..100 {
             c.step(2.6 + 0.05 * f64::from(k));
         }

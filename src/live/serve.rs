@@ -160,8 +160,13 @@ pub fn serve(
             secs(clock.now()),
         )
         .with_frame_credit(1.0 / rate);
-        let (live, clock, layers, done) =
-            (live.clone(), clock.clone(), layers.clone(), done.clone());
+        let (live, clock, layers, done, stop) = (
+            live.clone(),
+            clock.clone(),
+            layers.clone(),
+            done.clone(),
+            control.clone(),
+        );
         std::thread::Builder::new()
             .name("animatron-composer".into())
             .spawn({
@@ -169,6 +174,7 @@ pub fn serve(
                 move || {
                     compose_loop(
                         &mut c, prep_rx, &rig, &live, &clock, &layers, &done, rate, wall_epoch,
+                        &stop,
                     )
                 }
             })
@@ -317,6 +323,7 @@ fn compose_loop(
     done: &AtomicBool,
     rate_hz: f64,
     wall_epoch: u64,
+    control: &RunControl,
 ) {
     // The wall-clock grid of the fastest rate (the first bus ticks on it,
     // the others a fraction of a period later: `RunOptions::wall_epoch`).
@@ -374,6 +381,9 @@ fn compose_loop(
         }
         let now = clock.now();
         values.copy_from_slice(c.step(secs(next_tick(now))));
+        if c.take_stop() {
+            control.stop(StopReason::Client);
+        }
         jogs.step(secs(now.saturating_sub(last)), |i| {
             rig.channels[i].map.eval(&values)
         });

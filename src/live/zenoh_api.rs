@@ -40,8 +40,8 @@ use super::compose::Prepared;
 use super::frames::{self, Kind, Sequence};
 use super::protocol::{self, Message};
 use super::server::{self, Shared};
+use crate::control::RunControl;
 use crate::control::clock::{Clock, SEC, wall_now};
-use crate::control::{RunControl, StopReason};
 
 /// Where a figure listens, and where a client connects, unless told.
 /// Zenoh's own default port, on loopback.
@@ -633,7 +633,6 @@ impl Worker {
                     ),
                     Err(e) => eprintln!("animatron: show `{}` refused: {e}", plan.show),
                 }
-                stops(&plan, &control, &clock, epoch);
             });
         match spawned {
             Ok(_) if answered_later => None,
@@ -769,7 +768,8 @@ fn prepare_show(
             Command::Baps(v) => Prepared::Baps(v),
             Command::Gaze { yaw_deg, pitch_deg } => Prepared::Gaze { yaw_deg, pitch_deg },
             Command::Neutral => Prepared::Neutral,
-            // Carried out by `stops`.
+            Command::Stop => Prepared::Stop,
+            // Refused by `ShowPlan::parse` (estop) or not a cue (jogs).
             _ => continue,
         };
         scheduled.push((t, p));
@@ -791,23 +791,6 @@ fn prepare_show(
         "seen_offset_us": (plan.received_ns as f64 - plan.sent_ns as f64) / 1e3,
         "starts_in_s": (plan.start_ns as f64 - wall_now() as f64) / SEC as f64,
     }))
-}
-
-/// A show's stop cues: an eased stop at each (the first ends the run).
-fn stops(
-    plan: &ShowPlan,
-    control: &RunControl,
-    clock: &crate::control::clock::RealClock,
-    epoch: u64,
-) {
-    for (at, c) in &plan.cues {
-        if matches!(c, Command::Stop) {
-            let t = plan.run_time(*at, epoch).max(0.0);
-            clock.sleep_until((t * SEC as f64) as u64);
-            control.stop(StopReason::Client);
-            return;
-        }
-    }
 }
 
 /// The client side: one query, every reply (key, text) until `timeout`.
